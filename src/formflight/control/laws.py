@@ -1,0 +1,66 @@
+"""Dispatch from a controller's kind code to its compiled law, and the array API."""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from formflight.control.base import LQR, ControllerDesign
+from formflight.control.lqr import lqr_row
+from formflight.dynamics import layout as L
+
+
+@nb.njit(cache=True)
+def control_row(kind, gains, x, sp, mem, saturated, dt, u):
+    """Run the law of controller ``kind`` for one drone (see ``control.base``)."""
+    if kind == LQR:
+        lqr_row(gains, x, sp, mem, saturated, dt, u)
+    else:
+        u[:] = np.nan
+
+
+@nb.njit(cache=True)
+def _apply_all(kind, gains, x, sp, mem, saturated, dt, u):
+    for i in range(x.shape[0]):
+        control_row(kind, gains, x[i], sp[i], mem[i], saturated[i], dt, u[i])
+
+
+def apply(
+    design: ControllerDesign,
+    state: np.ndarray,
+    setpoint: np.ndarray,
+    memory: np.ndarray,
+    dt: float,
+    saturated: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One step of the control law over a swarm.
+
+    Parameters
+    ----------
+    design : ControllerDesign
+    state : ndarray (N, 12)
+        Measured state, eq. (7).
+    setpoint : ndarray (N, 4)
+        ``[x, y, z, yaw]`` [m, m, m, rad].
+    memory : ndarray (N, M)
+        Controller memory before the step (not modified).
+    dt : float
+        Controller period [s].
+    saturated : ndarray (N,) of bool, optional
+        Whether each drone's previous allocation saturated (anti-windup).
+
+    Returns
+    -------
+    u : ndarray (N, 4)
+        ``[T, Mx, My, Mz]`` [N, N m].
+    memory : ndarray (N, M)
+        Controller memory after the step.
+    """
+    x = np.atleast_2d(np.asarray(state, dtype=float))
+    n = x.shape[0]
+    sp = np.atleast_2d(np.asarray(setpoint, dtype=float))
+    mem = np.array(memory, dtype=float, copy=True).reshape(n, -1)
+    sat = np.zeros(n, dtype=np.bool_) if saturated is None else np.asarray(saturated, bool)
+    u = np.empty((n, L.N_INPUT))
+    _apply_all(design.kind, design.packed(), x, sp, mem, sat, dt, u)
+    return u, mem

@@ -1,0 +1,161 @@
+"""The quadcopter plant: nonlinear eqs (1)-(6) and the linear model of eq. (37).
+
+The ``*_row`` functions are compiled and work on one drone; the compiled loop
+calls them directly. ``state_derivative`` is the array API over ``(N, 12)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from formflight._jit import FASTMATH
+from formflight.dynamics import layout as L
+from formflight.dynamics.params import QuadParams, pack
+
+NONLINEAR, LINEAR = 0, 1
+PLANT_KINDS = {"nonlinear": NONLINEAR, "linear": LINEAR}
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def nonlinear_row(p: np.ndarray, x: np.ndarray, u: np.ndarray, f: np.ndarray, out: np.ndarray):
+    """Eqs (1), (2), (5), (6) for one drone, plus an external world force.
+
+    Parameters
+    ----------
+    p : (N_PARAM,) packed ``QuadParams``.
+    x : (12,) state of eq. (7).
+    u : (4,) applied ``[T, Mx, My, Mz]``.
+    f : (3,) external force [N; world, z up] (wind); it enters eq. (1) as
+        ``R^T f / m`` with ``R`` the body-to-world rotation of eq. (5).
+    out : (12,) the state derivative, written in place.
+    """
+    g = p[L.P_G]
+    m = p[L.P_MASS]
+    jx = p[L.P_JX]
+    jy = p[L.P_JY]
+    jz = p[L.P_JZ]
+    gyro = p[L.P_KWT] / p[L.P_KMT] * p[L.P_JMP]
+    vx, vy, vz = x[L.VX], x[L.VY], x[L.VZ]
+    wx, wy, wz = x[L.WX], x[L.WY], x[L.WZ]
+    th, ph, ps = x[L.THETA], x[L.PHI], x[L.PSI]
+    thrust, mx, my, mz = u[L.T], u[L.MX], u[L.MY], u[L.MZ]
+    sth, cth = math.sin(th), math.cos(th)
+    sph, cph = math.sin(ph), math.cos(ph)
+    sps, cps = math.sin(ps), math.cos(ps)
+
+    # Body-to-world rotation, the coefficients of eq. (5) (z up, body z down).
+    r00 = cps * cth
+    r01 = -sps * cph + cps * sth * sph
+    r02 = sps * sph + cps * sth * cph
+    r10 = sps * cth
+    r11 = cps * cph + sps * sth * sph
+    r12 = -cps * sph + sps * sth * cph
+    r20 = sth
+    r21 = -cth * sph
+    r22 = -cth * cph
+    fx, fy, fz = f[0] / m, f[1] / m, f[2] / m
+
+    # Eq. (1).
+    out[L.VX] = -vz * wy + vy * wz - g * sth + r00 * fx + r10 * fy + r20 * fz
+    out[L.VY] = -vx * wz + vz * wx + g * cth * sph + r01 * fx + r11 * fy + r21 * fz
+    out[L.VZ] = -vy * wx + vx * wy + g * cth * cph - thrust / m + r02 * fx + r12 * fy + r22 * fz
+    # Eq. (2), with the gyroscopic term (k_wT / k_MT) J_mp M_z w as printed.
+    out[L.WX] = (-wy * wz * (jz - jy) + mx - gyro * mz * wy) / jx
+    out[L.WY] = (-wx * wz * (jx - jz) + my - gyro * mz * wx) / jy
+    out[L.WZ] = mz / jz
+    # Eq. (6).
+    out[L.THETA] = wy * cph - wz * sph
+    out[L.PHI] = wx + (wy * sph + wz * cph) * (sth / cth)
+    out[L.PSI] = (wy * sph + wz * cph) / cth
+    # Eq. (5).
+    out[L.X] = r00 * vx + r01 * vy + r02 * vz
+    out[L.Y] = r10 * vx + r11 * vy + r12 * vz
+    out[L.Z] = r20 * vx + r21 * vy + r22 * vz
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def linear_row(p: np.ndarray, x: np.ndarray, u: np.ndarray, f: np.ndarray, out: np.ndarray):
+    """Eq. (37) for one drone: the model linearised at hover, same arguments as ``nonlinear_row``.
+
+    The thrust enters as its deviation from hover, ``T - m g`` (eq. 15), and
+    the world force through the hover rotation ``diag(1, 1, -1)``.
+    """
+    g = p[L.P_G]
+    m = p[L.P_MASS]
+    out[L.VX] = -g * x[L.THETA] + f[0] / m
+    out[L.VY] = g * x[L.PHI] + f[1] / m
+    out[L.VZ] = -(u[L.T] - m * g) / m - f[2] / m
+    out[L.WX] = u[L.MX] / p[L.P_JX]
+    out[L.WY] = u[L.MY] / p[L.P_JY]
+    out[L.WZ] = u[L.MZ] / p[L.P_JZ]
+    out[L.THETA] = x[L.WY]
+    out[L.PHI] = x[L.WX]
+    out[L.PSI] = x[L.WZ]
+    out[L.X] = x[L.VX]
+    out[L.Y] = x[L.VY]
+    out[L.Z] = -x[L.VZ]
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def plant_row(kind: int, p: np.ndarray, x: np.ndarray, u: np.ndarray, f: np.ndarray, out):
+    """Dispatch to the nonlinear (``NONLINEAR``) or linear (``LINEAR``) plant."""
+    if kind == LINEAR:
+        linear_row(p, x, u, f, out)
+    else:
+        nonlinear_row(p, x, u, f, out)
+
+
+@nb.njit(cache=True)
+def _derivative_all(kind, prm, state, inputs, force, out):
+    for i in range(state.shape[0]):
+        plant_row(kind, prm[i], state[i], inputs[i], force[i], out[i])
+
+
+def state_derivative(
+    params: QuadParams | list[QuadParams],
+    state: np.ndarray,
+    inputs: np.ndarray,
+    force: np.ndarray | None = None,
+    plant: str = "nonlinear",
+) -> np.ndarray:
+    """Time derivative of the state, eqs (1)-(6) (or eq. 37 with ``plant="linear"``).
+
+    Parameters
+    ----------
+    params : QuadParams or list of QuadParams
+        One set for all drones or one per drone.
+    state : ndarray, shape (N, 12) or (12,)
+        State of eq. (7).
+    inputs : ndarray, shape (N, 4) or (4,)
+        ``[T, Mx, My, Mz]`` [N, N m].
+    force : ndarray, shape (N, 3), optional
+        External force [N; world, z up]. Default zero.
+    plant : {"nonlinear", "linear"}
+
+    Returns
+    -------
+    ndarray, same shape as ``state``
+        dx/dt in the units of the state per second.
+    """
+    single = np.ndim(state) == 1
+    x = np.atleast_2d(np.asarray(state, dtype=float))
+    u = np.atleast_2d(np.asarray(inputs, dtype=float))
+    n = x.shape[0]
+    f = np.zeros((n, 3)) if force is None else np.atleast_2d(np.asarray(force, dtype=float))
+    out = np.empty_like(x)
+    _derivative_all(PLANT_KINDS[plant], pack(params, n), x, u, f, out)
+    return out[0] if single else out
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def world_vertical_speed(x: np.ndarray) -> float:
+    """dz/dt of eq. (5) for one drone [m/s, up positive]."""
+    th, ph = x[L.THETA], x[L.PHI]
+    return (
+        x[L.VX] * math.sin(th)
+        - x[L.VY] * math.cos(th) * math.sin(ph)
+        - x[L.VZ] * math.cos(th) * math.cos(ph)
+    )

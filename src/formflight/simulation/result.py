@@ -1,0 +1,105 @@
+"""The result of one simulation run."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from formflight.dynamics import layout as L
+from formflight.dynamics.params import QuadParams
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something that happened in a run.
+
+    Attributes
+    ----------
+    time : float
+        When [s].
+    kind : str
+        ``rotor_failure``, ``wind``, ``touchdown``, ``crash`` or ``divergence``.
+    drone : int
+        Index of the drone it concerns, -1 for none or several.
+    detail : str
+        Human-readable particulars (rotor number, force, speed).
+    """
+
+    time: float
+    kind: str
+    drone: int
+    detail: str
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """Logged trajectories and outcome of a run; arrays are ``(time, drone, ...)``.
+
+    Attributes
+    ----------
+    time : ndarray (T,)
+        Sample times [s], every ``dt_log``, from 0 to the duration.
+    states : ndarray (T, N, 12)
+        States of eq. (7) at each sample.
+    setpoints : ndarray (T, N, 4)
+        ``[x, y, z, yaw]`` setpoints in force [m, rad].
+    inputs : ndarray (T, N, 4)
+        Applied ``[T, Mx, My, Mz]`` (after saturation and rotor health) held
+        from each sample to the next [N, N m].
+    rotor_thrusts : ndarray (T, N, 4)
+        Delivered rotor thrusts [N].
+    drone_ids : tuple of str
+        Name of each drone.
+    plant : tuple of QuadParams
+        Each drone's plant parameters (with any mismatch).
+    status : ndarray (N,) of int
+        Final status code (``simulation.kernel.FLYING`` ... ``DIVERGED``).
+    touchdown_time, touchdown_speed : ndarray (N,)
+        Time [s] and vertical speed [m/s] of each drone's ground contact; NaN
+        where it had none.
+    events : tuple of Event
+        Scheduled and detected events, in time order.
+    scenario_name, scenario_text : str
+        The scenario run, and its full TOML text.
+    controller : str
+        Name of the low-level controller.
+    seed : int
+    settling_band : float
+        Relative band for settling time (0.02 is 2 %).
+    version : str
+        formflight version that made the result.
+    """
+
+    time: np.ndarray
+    states: np.ndarray
+    setpoints: np.ndarray
+    inputs: np.ndarray
+    rotor_thrusts: np.ndarray
+    drone_ids: tuple[str, ...]
+    plant: tuple[QuadParams, ...]
+    status: np.ndarray
+    touchdown_time: np.ndarray
+    touchdown_speed: np.ndarray
+    events: tuple[Event, ...]
+    scenario_name: str
+    scenario_text: str
+    controller: str
+    seed: int
+    settling_band: float
+    version: str
+
+    @property
+    def n_drones(self) -> int:
+        """Number of drones N."""
+        return self.states.shape[1]
+
+    @property
+    def positions(self) -> np.ndarray:
+        """World positions ``(T, N, 3)`` [m], a view."""
+        return L.pos(self.states)
+
+    @property
+    def position_setpoints(self) -> np.ndarray:
+        """Position setpoints ``(T, N, 3)`` [m], a view."""
+        return self.setpoints[..., L.SP_X : L.SP_Z + 1]
