@@ -1,0 +1,287 @@
+"""Scenario files: read, validate, resolve into a frozen ``Scenario``.
+
+Layering: ``[vehicle]`` is the controller's model and every plant's start;
+``[drones.defaults]`` applies to all drones, then each ``[[drones.list]]``
+entry overrides it. Errors are one line: ``FILE: KEY.PATH: problem``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+from pydantic import ValidationError
+
+from formflight.dynamics.params import QuadParams
+from formflight.errors import ScenarioError
+from formflight.io.schema import (
+    ControllerSpec,
+    DroneSpec,
+    MetricsSpec,
+    MismatchSpec,
+    NoiseSpec,
+    RotorFailureSpec,
+    ScenarioSpec,
+    SimulationSpec,
+    VehicleSpec,
+    WindSpec,
+)
+
+_MESSAGES = {
+    "extra_forbidden": "unknown key",
+    "missing": "missing required key",
+    "finite_number": "must be a finite number, not NaN or infinity",
+}
+
+
+@dataclass(frozen=True)
+class DroneSetup:
+    """One drone, all layers resolved.
+
+    Attributes
+    ----------
+    id : str
+    initial_position : ndarray (3,) [m; world]
+    initial_yaw : float [rad]
+    waypoint_times : ndarray (K,) [s], increasing
+    waypoint_setpoints : ndarray (K, 4)
+        ``[x, y, z, yaw]`` held from each waypoint time on [m, rad].
+    plant : QuadParams
+        This drone's plant before any random mismatch.
+    """
+
+    id: str
+    initial_position: np.ndarray
+    initial_yaw: float
+    waypoint_times: np.ndarray
+    waypoint_setpoints: np.ndarray
+    plant: QuadParams
+
+
+@dataclass(frozen=True)
+class RotorFailure:
+    """Engine ``rotor`` (0-based) of drone ``drone`` (index) stops at ``time`` [s]."""
+
+    time: float
+    drone: int
+    rotor: int
+
+
+@dataclass(frozen=True)
+class Wind:
+    """A world force [N] on some drones (indices) from ``start`` to ``end`` [s]."""
+
+    start: float
+    end: float
+    shape: str
+    force: tuple[float, float, float]
+    drones: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario, ready to simulate."""
+
+    name: str
+    description: str
+    text: str
+    source: str
+    duration: float
+    seed: int
+    simulation: SimulationSpec
+    model: QuadParams
+    controller: ControllerSpec
+    noise: NoiseSpec
+    mismatch: MismatchSpec
+    metrics: MetricsSpec
+    drones: tuple[DroneSetup, ...]
+    rotor_failures: tuple[RotorFailure, ...]
+    winds: tuple[Wind, ...]
+
+    @property
+    def n_drones(self) -> int:
+        """Number of drones."""
+        return len(self.drones)
+
+    def replace(self, **changes: object) -> Scenario:
+        """A copy with some fields changed (for example ``seed``)."""
+        return dataclasses.replace(self, **changes)  # type: ignore[arg-type]
+
+
+def builtin_names() -> list[str]:
+    """Names of the scenarios shipped with formflight."""
+    folder = resources.files("formflight") / "scenarios"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def builtin_text(name: str) -> str:
+    """The TOML text of a built-in scenario."""
+    if name not in builtin_names():
+        raise ScenarioError(f"{name}: no such built-in scenario (see 'formflight scenarios')")
+    return (resources.files("formflight") / "scenarios" / f"{name}.toml").read_text()
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Read a scenario from a file path or a built-in name and validate it.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the file, the key path and the problem.
+    """
+    source = str(name_or_path)
+    path = Path(source)
+    if path.is_file():
+        try:
+            text = path.read_text()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ScenarioError(f"{source}: cannot read: {exc}") from None
+    elif source in builtin_names():
+        text = builtin_text(source)
+    elif path.suffix == ".toml" or path.parent != Path("."):
+        raise ScenarioError(f"{source}: no such file")
+    else:
+        raise ScenarioError(f"{source}: no such file or built-in scenario")
+    return parse_scenario(text, source)
+
+
+def parse_scenario(text: str, source: str = "<string>") -> Scenario:
+    """Validate scenario TOML text; ``source`` names it in error messages."""
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source}: TOML syntax error: {exc}") from None
+    try:
+        spec = ScenarioSpec.model_validate(raw)
+    except ValidationError as exc:
+        raise ScenarioError(_format_validation(source, exc)) from None
+    return _resolve(spec, text, source)
+
+
+def _format_validation(source: str, exc: ValidationError) -> str:
+    err = exc.errors()[0]
+    parts: list[str] = []
+    loc = list(err["loc"])
+    for i, part in enumerate(loc):
+        if isinstance(part, int):
+            parts.append(f"[{part}]")
+        elif i >= 2 and loc[i - 2] == "events" and part in ("rotor_failure", "wind"):
+            continue  # pydantic's discriminator tag, not a key of the file
+        else:
+            parts.append(("." if parts else "") + str(part))
+    key = "".join(parts) or "(top level)"
+    msg = _MESSAGES.get(err["type"], err["msg"])
+    if err["type"] not in ("extra_forbidden", "missing") and "input" in err:
+        msg += f" (got {err['input']!r})"
+    more = len(exc.errors()) - 1
+    tail = f" (and {more} more problem{'s' if more > 1 else ''})" if more else ""
+    return f"{source}: {key}: {msg}{tail}"
+
+
+def _check_multiple(source: str, key: str, value: float, unit: float, unit_key: str) -> int:
+    ratio = value / unit
+    k = round(ratio)
+    if k < 1 or abs(ratio - k) > 1e-6 * max(1.0, ratio):
+        raise ScenarioError(f"{source}: {key}: {value} is not a whole multiple of {unit_key}")
+    return k
+
+
+def _plant(base: QuadParams, *layers: VehicleSpec | None) -> QuadParams:
+    changes: dict[str, float] = {}
+    for layer in layers:
+        if layer is not None:
+            changes.update(layer.model_dump(exclude_none=True))
+    return base.replace(**changes)
+
+
+def _resolve(spec: ScenarioSpec, text: str, source: str) -> Scenario:
+    sim = spec.simulation
+    _check_multiple(source, "simulation.dt_control", sim.dt_control, sim.dt_physics, "dt_physics")
+    _check_multiple(source, "simulation.dt_planner", sim.dt_planner, sim.dt_control, "dt_control")
+    _check_multiple(source, "simulation.dt_log", sim.dt_log, sim.dt_control, "dt_control")
+    _check_multiple(source, "duration", spec.duration, sim.dt_planner, "simulation.dt_planner")
+
+    model = _plant(QuadParams(), spec.vehicle)
+    defaults = spec.drones.defaults
+    drones: list[DroneSetup] = []
+    for i, d in enumerate(spec.drones.list):
+        drones.append(_resolve_drone(source, i, defaults, d, model))
+    ids = [d.id for d in drones]
+    index = {name: i for i, name in enumerate(ids)}
+    if len(index) != len(ids):
+        dup = next(x for x in ids if ids.count(x) > 1)
+        raise ScenarioError(f"{source}: drones.list: drone id {dup!r} is used twice")
+
+    failures: list[RotorFailure] = []
+    winds: list[Wind] = []
+    for k, ev in enumerate(spec.events):
+        if isinstance(ev, RotorFailureSpec):
+            if ev.drone not in index:
+                raise ScenarioError(f"{source}: events[{k}].drone: no drone with id {ev.drone!r}")
+            failures.append(RotorFailure(ev.time, index[ev.drone], ev.rotor - 1))
+        elif isinstance(ev, WindSpec):
+            if ev.drones == "all":
+                targets = tuple(range(len(drones)))
+            else:
+                for name in ev.drones:
+                    if name not in index:
+                        raise ScenarioError(
+                            f"{source}: events[{k}].drones: no drone with id {name!r}"
+                        )
+                targets = tuple(index[name] for name in ev.drones)
+            fx, fy, fz = ev.force
+            winds.append(Wind(ev.start, ev.end, ev.shape, (fx, fy, fz), targets))
+    return Scenario(
+        name=spec.name,
+        description=spec.description,
+        text=text,
+        source=source,
+        duration=spec.duration,
+        seed=spec.seed,
+        simulation=sim,
+        model=model,
+        controller=spec.controller,
+        noise=spec.sensor_noise,
+        mismatch=spec.mismatch,
+        metrics=spec.metrics,
+        drones=tuple(drones),
+        rotor_failures=tuple(failures),
+        winds=tuple(winds),
+    )
+
+
+def _resolve_drone(
+    source: str, i: int, defaults: DroneSpec, d: DroneSpec, model: QuadParams
+) -> DroneSetup:
+    key = f"drones.list[{i}]"
+    pos = d.initial_position if d.initial_position is not None else defaults.initial_position
+    if pos is None:
+        raise ScenarioError(
+            f"{source}: {key}.initial_position: missing (in the drone and in drones.defaults)"
+        )
+    yaw0 = d.initial_yaw if d.initial_yaw is not None else (defaults.initial_yaw or 0.0)
+    wps = d.waypoints if d.waypoints is not None else defaults.waypoints
+    if wps:
+        times = np.array([w.time for w in wps])
+        sps = np.array([[*w.position, w.yaw] for w in wps])
+        if times[0] > 0.0:  # hold the start until the first waypoint
+            times = np.concatenate([[0.0], times])
+            sps = np.vstack([[*pos, yaw0], sps])
+    else:
+        times = np.zeros(1)
+        sps = np.array([[*pos, yaw0]])
+    if not all(math.isfinite(v) for v in sps.ravel()):
+        raise ScenarioError(f"{source}: {key}.waypoints: non-finite value")
+    return DroneSetup(
+        id=d.id if d.id is not None else f"d{i}",
+        initial_position=np.array(pos, dtype=float),
+        initial_yaw=float(yaw0),
+        waypoint_times=times,
+        waypoint_setpoints=sps,
+        plant=_plant(model, defaults.plant, d.plant),
+    )

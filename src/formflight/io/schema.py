@@ -1,0 +1,187 @@
+"""The scenario file schema (TOML, ``schema_version = 1``), validated by pydantic.
+
+These models are the I/O edge only: ``io.scenario`` turns a validated file
+into the frozen ``Scenario`` the simulator reads. Every model forbids unknown
+keys, rejects NaN and infinity, and does not coerce types (a string is not a
+number).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+SCHEMA_VERSION = 1
+
+Positive = Annotated[float, Field(gt=0)]
+NonNegative = Annotated[float, Field(ge=0)]
+Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
+
+
+class SimulationSpec(_Strict):
+    """``[simulation]``: rates, plant and ground."""
+
+    dt_physics: Positive = 0.001
+    dt_control: Positive = 0.005
+    dt_planner: Positive = 0.05
+    dt_log: Positive = 0.01
+    plant: Literal["nonlinear", "linear"] = "nonlinear"
+    mixer: Literal["plus", "cross"] = "plus"
+    on_divergence: Literal["error", "crash"] = "error"
+    max_tilt: Annotated[float, Field(gt=0, lt=1.5707963)] = 1.4
+    ground_altitude: float = 0.0
+    touchdown_speed_limit: Positive = 0.5
+    max_landing_tilt: Positive = 0.35
+
+
+class VehicleSpec(_Strict):
+    """``[vehicle]`` and per-drone ``plant`` tables: ``QuadParams`` fields, all optional."""
+
+    g: Positive | None = None
+    arm: Positive | None = None
+    mass: Positive | None = None
+    jx: Positive | None = None
+    jy: Positive | None = None
+    jz: Positive | None = None
+    k_mt: Positive | None = None
+    j_mp: NonNegative | None = None
+    k_wt: NonNegative | None = None
+    max_rotor_thrust: Positive | None = None
+    rotor_radius: Positive | None = None
+    drone_radius: Positive | None = None
+    air_density: Positive | None = None
+
+
+class LQRSpec(_Strict):
+    """``[controller.lqr]``: weights of eq. (40) and the design options."""
+
+    design: Literal["discrete", "continuous"] = "discrete"
+    q_integral: Annotated[list[NonNegative], Field(min_length=3, max_length=3)] = [0.01] * 3
+    q_state: Annotated[list[NonNegative], Field(min_length=12, max_length=12)] = [
+        10.0, 10.0, 10.0, 0.1, 0.1, 0.1, 1.0, 1.0, 1.0, 30.0, 30.0, 30.0,
+    ]  # fmt: skip
+    r: Annotated[list[Positive], Field(min_length=4, max_length=4)] = [3.0, 100.0, 100.0, 100.0]
+    integral_limit: Positive = 5.0
+
+
+class ControllerSpec(_Strict):
+    """``[controller]``: which low-level controller, and its settings."""
+
+    type: Literal["lqr"] = "lqr"
+    lqr: LQRSpec = LQRSpec()
+
+
+class NoiseSpec(_Strict):
+    """``[sensor_noise]``: standard deviations of the measured state."""
+
+    velocity: NonNegative = 0.0
+    angular_rate: NonNegative = 0.0
+    attitude: NonNegative = 0.0
+    position: NonNegative = 0.0
+
+
+class MismatchSpec(_Strict):
+    """``[mismatch]``: seeded per-drone scale factors on the plant (uniform in [lo, hi])."""
+
+    mass_scale: Annotated[list[Positive], Field(min_length=2, max_length=2)] = [1.0, 1.0]
+    inertia_scale: Annotated[list[Positive], Field(min_length=2, max_length=2)] = [1.0, 1.0]
+
+    @model_validator(mode="after")
+    def _ordered(self) -> MismatchSpec:
+        for name in ("mass_scale", "inertia_scale"):
+            lo, hi = getattr(self, name)
+            if lo > hi:
+                raise ValueError(f"{name}: lower bound {lo} exceeds upper bound {hi}")
+        return self
+
+
+class MetricsSpec(_Strict):
+    """``[metrics]``: settling band and collision distance."""
+
+    settling_band: Annotated[float, Field(gt=0, lt=1)] = 0.02
+    collision_distance: Positive | None = None
+
+
+class WaypointSpec(_Strict):
+    """One waypoint: from ``time`` on, the setpoint is ``position`` and ``yaw``."""
+
+    time: NonNegative
+    position: Vec3
+    yaw: float = 0.0
+
+
+class DroneSpec(_Strict):
+    """One drone (``[[drones.list]]``) or the defaults for all (``[drones.defaults]``)."""
+
+    id: str | None = None
+    initial_position: Vec3 | None = None
+    initial_yaw: float | None = None
+    waypoints: list[WaypointSpec] | None = None
+    plant: VehicleSpec | None = None
+
+    @model_validator(mode="after")
+    def _sorted(self) -> DroneSpec:
+        if self.waypoints:
+            times = [w.time for w in self.waypoints]
+            if times != sorted(times):
+                raise ValueError("waypoints: times must be in increasing order")
+        return self
+
+
+class DronesSpec(_Strict):
+    """``[drones]``: layered drone definitions."""
+
+    defaults: DroneSpec = DroneSpec()
+    list: Annotated[list[DroneSpec], Field(min_length=1)]
+
+
+class RotorFailureSpec(_Strict):
+    """``[[events]] type = "rotor_failure"``: an engine stops for good."""
+
+    type: Literal["rotor_failure"]
+    time: NonNegative
+    drone: str
+    rotor: Annotated[int, Field(ge=1, le=4)]
+
+
+class WindSpec(_Strict):
+    """``[[events]] type = "wind"``: a world force step or a 1-cos gust on some drones."""
+
+    type: Literal["wind"]
+    start: NonNegative
+    end: NonNegative
+    shape: Literal["step", "gust"] = "step"
+    force: Vec3
+    drones: list[str] | Literal["all"] = "all"
+
+    @model_validator(mode="after")
+    def _ordered(self) -> WindSpec:
+        if self.end <= self.start:
+            raise ValueError(f"end ({self.end}) must be after start ({self.start})")
+        return self
+
+
+EventSpec = Annotated[RotorFailureSpec | WindSpec, Field(discriminator="type")]
+
+
+class ScenarioSpec(_Strict):
+    """A whole scenario file."""
+
+    schema_version: Literal[1]
+    name: str
+    description: str = ""
+    duration: Positive
+    seed: Annotated[int, Field(ge=0)] = 0
+    simulation: SimulationSpec = SimulationSpec()
+    vehicle: VehicleSpec = VehicleSpec()
+    controller: ControllerSpec = ControllerSpec()
+    sensor_noise: NoiseSpec = NoiseSpec()
+    mismatch: MismatchSpec = MismatchSpec()
+    metrics: MetricsSpec = MetricsSpec()
+    drones: DronesSpec
+    events: list[EventSpec] = []

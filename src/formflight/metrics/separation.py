@@ -1,0 +1,109 @@
+"""Distances between drones: minimum separation over time and collision episodes.
+
+Small swarms take all pairs at once; larger ones a KD-tree per sample, so the
+cost grows as N log N per sample, not N^2. Non-finite positions (a diverged
+drone) take part in no pair.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+# Up to this many drones all pairs are cheaper than building a tree.
+BRUTE_FORCE_MAX = 64
+
+
+def separation_over_time(positions: np.ndarray) -> np.ndarray:
+    r"""Smallest distance between any two drones at each sample.
+
+    Parameters
+    ----------
+    positions : ndarray (T, N, 3)
+        World positions [m].
+
+    Returns
+    -------
+    ndarray (T,)
+        :math:`\min_{i<j} \|p_i(t) - p_j(t)\|` [m]; inf where fewer than two
+        drones have finite positions.
+    """
+    p = _check(positions)
+    if p.shape[1] <= BRUTE_FORCE_MAX:
+        dist = _pair_distances(p)
+        return dist.min(axis=1, initial=np.inf)
+    out = np.full(p.shape[0], np.inf)
+    for k, pts in enumerate(p):
+        pts = pts[np.isfinite(pts).all(axis=1)]
+        if len(pts) >= 2:
+            # k=2: the nearest point to each point other than itself.
+            nearest, _ = cKDTree(pts).query(pts, k=2)
+            out[k] = nearest[:, 1].min()
+    return out
+
+
+def collision_count(positions: np.ndarray, collision_distance: float) -> int:
+    """Number of contact episodes: pair-entries into distance < ``collision_distance``.
+
+    A pair counts once each time its distance goes from ``>= collision_distance``
+    at one sample to ``< collision_distance`` at the next; a pair already closer
+    at the first sample counts once.
+
+    Parameters
+    ----------
+    positions : ndarray (T, N, 3)
+        World positions [m].
+    collision_distance : float
+        Centre distance below which two drones touch [m].
+
+    Returns
+    -------
+    int
+        Total episodes over all pairs.
+    """
+    p = _check(positions)
+    n = p.shape[1]
+    if n <= BRUTE_FORCE_MAX:
+        close = _pair_distances(p) < collision_distance
+        if close.shape[0] == 0:
+            return 0
+        return int(close[0].sum() + (close[1:] & ~close[:-1]).sum())
+    count = 0
+    previous = np.empty(0, dtype=np.int64)
+    for pts in p:
+        current = _close_pairs(pts, collision_distance)
+        count += np.setdiff1d(current, previous, assume_unique=True).size
+        previous = current
+    return int(count)
+
+
+def _close_pairs(pts: np.ndarray, distance: float) -> np.ndarray:
+    """Sorted keys ``i * N + j`` (i < j) of the pairs closer than ``distance``, ``(M,)``."""
+    n = pts.shape[0]
+    index = np.flatnonzero(np.isfinite(pts).all(axis=1))
+    if index.size < 2:
+        return np.empty(0, dtype=np.int64)
+    sub = pts[index]
+    # A hair beyond the distance so rounding in the tree cannot drop a pair; the exact test is below.
+    pairs = cKDTree(sub).query_pairs(distance * (1 + 1e-9), output_type="ndarray")
+    if pairs.size == 0:
+        return np.empty(0, dtype=np.int64)
+    d = np.linalg.norm(sub[pairs[:, 0]] - sub[pairs[:, 1]], axis=1)
+    pairs = pairs[d < distance]
+    i, j = index[pairs[:, 0]], index[pairs[:, 1]]
+    return np.unique(np.minimum(i, j).astype(np.int64) * n + np.maximum(i, j))
+
+
+def _pair_distances(p: np.ndarray) -> np.ndarray:
+    """Distances of all pairs i < j at each sample, ``(T, N (N - 1) / 2)`` [m]; inf if non-finite."""
+    i, j = np.triu_indices(p.shape[1], k=1)
+    dist = np.linalg.norm(p[:, i] - p[:, j], axis=-1)
+    return np.where(np.isfinite(dist), dist, np.inf)
+
+
+def _check(positions: np.ndarray) -> np.ndarray:
+    """Positions as a float array, shape checked to be ``(T, N, 3)``."""
+    p = np.asarray(positions, dtype=float)
+    if p.ndim != 3 or p.shape[-1] != 3:
+        raise ValueError(f"expected positions of shape (T, N, 3), got {p.shape}")
+    return p

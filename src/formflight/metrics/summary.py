@@ -1,0 +1,175 @@
+"""Every metric of a run, per drone and for the swarm, with a JSON-ready view."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from formflight.metrics import energy, separation
+from formflight.metrics.step import step_metrics
+from formflight.simulation import kernel
+from formflight.simulation.result import SimResult
+
+
+@dataclass(frozen=True)
+class DroneMetrics:
+    """Metrics of one drone; NaN where undefined (no step, never settled, no touchdown)."""
+
+    id: str
+    status: str
+    settling_time_s: float
+    rise_time_s: float
+    overshoot_pct: float
+    rms_error_m: float
+    final_error_m: float
+    distance_m: float
+    mean_kinetic_energy_j: float
+    max_kinetic_energy_j: float
+    rotor_energy_j: float
+    energy_efficiency_m_per_kj: float
+    touchdown_speed_mps: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict for JSON, NaN and inf as None."""
+        return _json_ready(self)
+
+
+@dataclass(frozen=True)
+class SwarmMetrics:
+    """Metrics of the whole swarm; see ``docs/metrics.md`` for each definition."""
+
+    n_drones: int
+    settling_time_s: float
+    mean_settling_time_s: float
+    max_overshoot_pct: float
+    rms_error_m: float
+    max_final_error_m: float
+    min_separation_m: float
+    collisions: int
+    collision_distance_m: float
+    distance_m: float
+    rotor_energy_j: float
+    energy_efficiency_m_per_kj: float
+    mean_kinetic_energy_j: float
+    landed: int
+    crashed: int
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict for JSON, NaN and inf as None."""
+        return _json_ready(self)
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Swarm and per-drone metrics of one run."""
+
+    swarm: SwarmMetrics
+    drones: tuple[DroneMetrics, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"swarm": {...}, "drones": [{...}, ...]}`` for JSON, NaN and inf as None."""
+        return {"swarm": self.swarm.to_dict(), "drones": [d.to_dict() for d in self.drones]}
+
+
+def summarize(result: SimResult, collision_distance: float | None = None) -> Metrics:
+    """Compute every per-drone and swarm metric of a run.
+
+    Parameters
+    ----------
+    result : SimResult
+        The run; its ``settling_band`` sets the settling band.
+    collision_distance : float, optional
+        Centre distance below which two drones collide [m]. Default: twice the
+        largest ``drone_radius`` of the plants.
+
+    Returns
+    -------
+    Metrics
+        ``.swarm`` and ``.drones`` (in the order of ``result.drone_ids``).
+    """
+    if collision_distance is None:
+        collision_distance = 2.0 * max(q.drone_radius for q in result.plant)
+    t = result.time
+    pos = result.positions
+    err = np.linalg.norm(pos - result.position_setpoints, axis=-1)  # (T, N)
+    step = step_metrics(t, pos, result.position_setpoints, result.settling_band)
+    distance = energy.distance_travelled(pos)
+    kinetic = energy.kinetic_energy(result.states, result.plant)
+    rotor = energy.rotor_energy(t, result.rotor_thrusts, result.plant)
+    efficiency = energy.energy_efficiency(pos, rotor)
+    status = np.asarray(result.status)
+
+    columns = {
+        "settling_time_s": step.settling_time_s,
+        "rise_time_s": step.rise_time_s,
+        "overshoot_pct": step.overshoot_pct,
+        "rms_error_m": np.sqrt(np.mean(err**2, axis=0)),
+        "final_error_m": err[-1],
+        "distance_m": distance,
+        "mean_kinetic_energy_j": kinetic.mean(axis=0),
+        "max_kinetic_energy_j": kinetic.max(axis=0),
+        "rotor_energy_j": rotor,
+        "energy_efficiency_m_per_kj": efficiency,
+        "touchdown_speed_mps": np.asarray(result.touchdown_speed, dtype=float),
+    }
+    rows = {key: np.asarray(value, dtype=float).tolist() for key, value in columns.items()}
+    drones = tuple(
+        DroneMetrics(
+            id=drone_id,
+            status=kernel.STATUS_NAMES[int(status[i])],
+            **{key: rows[key][i] for key in rows},
+        )
+        for i, drone_id in enumerate(result.drone_ids)
+    )
+
+    has_step = np.isfinite(np.asarray(step.step_time_s))
+    settled_at = np.asarray(step.settled_at_s)[has_step]
+    all_settled = has_step.any() and bool(np.isfinite(settled_at).all())
+    total_energy = float(rotor.sum())
+    displacement = float(np.linalg.norm(pos[-1] - pos[0], axis=-1).sum())
+    swarm = SwarmMetrics(
+        n_drones=result.n_drones,
+        # The swarm settles when its last drone does, counted from its first step.
+        settling_time_s=float(settled_at.max() - np.asarray(step.step_time_s)[has_step].min())
+        if all_settled
+        else math.nan,
+        mean_settling_time_s=float(np.asarray(step.settling_time_s)[has_step].mean())
+        if all_settled
+        else math.nan,
+        max_overshoot_pct=_nanmax(np.asarray(step.overshoot_pct)),
+        rms_error_m=float(np.sqrt(np.mean(err**2))),
+        max_final_error_m=float(err[-1].max()),
+        min_separation_m=float(separation.separation_over_time(pos).min(initial=np.inf)),
+        collisions=separation.collision_count(pos, collision_distance),
+        collision_distance_m=float(collision_distance),
+        distance_m=float(distance.sum()),
+        rotor_energy_j=total_energy,
+        energy_efficiency_m_per_kj=displacement / total_energy * 1e3
+        if total_energy > 0
+        else math.nan,
+        mean_kinetic_energy_j=float(kinetic.mean()),
+        landed=int(np.sum(status == kernel.LANDED)),
+        crashed=int(np.sum((status == kernel.CRASHED) | (status == kernel.DIVERGED))),
+    )
+    return Metrics(swarm=swarm, drones=drones)
+
+
+def _nanmax(values: np.ndarray) -> float:
+    """Largest non-NaN value; NaN if there is none."""
+    finite = values[~np.isnan(values)]
+    return float(finite.max()) if finite.size else math.nan
+
+
+def _json_ready(obj: DroneMetrics | SwarmMetrics) -> dict[str, Any]:
+    """Fields of a metrics dataclass as plain Python values, non-finite floats as None."""
+    out: dict[str, Any] = {}
+    for field in dataclasses.fields(obj):
+        value = getattr(obj, field.name)
+        if isinstance(value, float) and not math.isfinite(value):
+            value = None
+        out[field.name] = value
+    return out

@@ -1,0 +1,209 @@
+"""``run(scenario) -> SimResult``: the multi-rate loop of DESIGN.md.
+
+The planner runs in Python at ``dt_planner``; between its ticks the compiled
+``kernel.advance`` runs the controller at ``dt_control`` and the RK4 plant at
+``dt_physics`` for all drones. No file I/O and no plotting here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from formflight import __version__
+from formflight.control.select import design_controller
+from formflight.dynamics import layout as L
+from formflight.dynamics.mixer import MIXER_KINDS, mixer_matrix
+from formflight.dynamics.model import PLANT_KINDS
+from formflight.dynamics.params import QuadParams, pack
+from formflight.errors import DivergenceError
+from formflight.io.scenario import Scenario
+from formflight.planning.base import Inbox, Planner
+from formflight.planning.waypoints import WaypointPlanner
+from formflight.simulation import kernel as K
+from formflight.simulation.result import Event, SimResult
+
+Progress = Callable[[float, float], None]
+
+
+def mismatched_plants(scenario: Scenario, rng: np.random.Generator) -> tuple[QuadParams, ...]:
+    """Each drone's plant: its resolved parameters times seeded mass and inertia scales."""
+    n = scenario.n_drones
+    lo, hi = scenario.mismatch.mass_scale
+    mass = rng.uniform(lo, hi, n)
+    lo, hi = scenario.mismatch.inertia_scale
+    inertia = rng.uniform(lo, hi, n)
+    return tuple(
+        d.plant.replace(
+            mass=d.plant.mass * mass[i],
+            jx=d.plant.jx * inertia[i],
+            jy=d.plant.jy * inertia[i],
+            jz=d.plant.jz * inertia[i],
+        )
+        for i, d in enumerate(scenario.drones)
+    )
+
+
+def _wind_tables(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    n = scenario.n_drones
+    table = np.zeros((len(scenario.winds), K.N_WIND_COLS))
+    mask = np.zeros((len(scenario.winds), n), dtype=np.bool_)
+    for e, w in enumerate(scenario.winds):
+        table[e, K.W_T0] = w.start
+        table[e, K.W_T1] = w.end
+        table[e, K.W_SHAPE] = K.WIND_GUST if w.shape == "gust" else K.WIND_STEP
+        table[e, K.W_FX : K.W_FX + 3] = w.force
+        mask[e, list(w.drones)] = True
+    return table, mask
+
+
+def _noise_std(scenario: Scenario) -> np.ndarray:
+    std = np.zeros(L.N_STATE)
+    std[L.VEL_BODY] = scenario.noise.velocity
+    std[L.RATE_BODY] = scenario.noise.angular_rate
+    std[L.ATTITUDE] = scenario.noise.attitude
+    std[L.POS] = scenario.noise.position
+    return std
+
+
+def run(
+    scenario: Scenario,
+    controller: str | None = None,
+    planner: Planner | None = None,
+    progress: Progress | None = None,
+) -> SimResult:
+    """Simulate a scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    controller : str, optional
+        Override the scenario's controller type (``"lqr"``).
+    planner : Planner, optional
+        The high-level controller; default the drones' waypoint schedules.
+    progress : callable(t, duration), optional
+        Called after every planner period with the simulated time [s].
+
+    Raises
+    ------
+    DivergenceError
+        A drone diverged and ``simulation.on_divergence`` is ``"error"``.
+    """
+    sim = scenario.simulation
+    n = scenario.n_drones
+    rng = np.random.default_rng(scenario.seed)
+    plants = mismatched_plants(scenario, rng)
+    noise_key = np.uint64(rng.integers(0, 2**63 - 1))
+    design = design_controller(scenario.controller, scenario.model, sim.dt_control, controller)
+    if planner is None:
+        planner = WaypointPlanner(
+            [d.waypoint_times for d in scenario.drones],
+            [d.waypoint_setpoints for d in scenario.drones],
+        )
+
+    state = np.zeros((n, L.N_STATE))
+    for i, d in enumerate(scenario.drones):
+        state[i, L.POS] = d.initial_position
+        state[i, L.PSI] = d.initial_yaw
+    memory = design.initial_memory(n)
+    saturated = np.zeros(n, dtype=np.bool_)
+    status = np.full(n, K.FLYING, dtype=np.int64)
+    airborne = state[:, L.Z] > sim.ground_altitude + K.AIRBORNE_HEIGHT
+    contact = np.full((n, K.N_CONTACT_COLS), np.nan)
+    contact[:, K.C_REASON] = K.REASON_NONE
+    fail_time = np.full((n, L.N_ROTOR), np.inf)
+    for f in scenario.rotor_failures:
+        fail_time[f.drone, f.rotor] = min(fail_time[f.drone, f.rotor], f.time)
+    wind, wind_mask = _wind_tables(scenario)
+
+    substeps = round(sim.dt_control / sim.dt_physics)
+    per_tick = round(sim.dt_planner / sim.dt_control)
+    log_every = round(sim.dt_log / sim.dt_control)
+    total = round(scenario.duration / sim.dt_control)
+    n_log = total // log_every + 1
+    logs = [np.zeros((n_log, n, w)) for w in (L.N_STATE, L.N_SETPOINT, L.N_INPUT, L.N_ROTOR)]
+    common = (
+        substeps,
+        sim.dt_physics,
+        PLANT_KINDS[sim.plant],
+        pack(list(plants), n),
+        MIXER_KINDS[sim.mixer],
+        np.linalg.inv(mixer_matrix(scenario.model, sim.mixer)),
+        design.kind,
+        design.packed(),
+        sim.dt_control,
+    )
+    tail = (
+        fail_time,
+        wind,
+        wind_mask,
+        _noise_std(scenario),
+        noise_key,
+        sim.ground_altitude,
+        sim.touchdown_speed_limit,
+        sim.max_landing_tilt,
+        sim.max_tilt,
+        sim.on_divergence == "crash",
+        log_every,
+        *logs,
+    )
+    for k0 in range(0, total, per_tick):
+        t = k0 * sim.dt_control
+        setpoint = planner.setpoints(Inbox(t, state.copy()))
+        last = k0 + per_tick >= total
+        K.advance(state, memory, saturated, status, airborne, contact, k0, per_tick, last,
+                  *common, setpoint, *tail)  # fmt: skip
+        if np.any(status == K.DIVERGED):
+            i = int(np.flatnonzero(status == K.DIVERGED)[0])
+            reason = K.REASON_NAMES[int(contact[i, K.C_REASON])]
+            raise DivergenceError(
+                f"drone {scenario.drones[i].id} diverged at t = {contact[i, K.C_TIME]:.3f} s "
+                f"({reason}); set simulation.on_divergence = \"crash\" to mark it crashed instead"
+            )
+        if progress is not None:
+            progress((k0 + per_tick) * sim.dt_control, scenario.duration)
+
+    return SimResult(
+        time=np.arange(n_log) * sim.dt_log,
+        states=logs[0],
+        setpoints=logs[1],
+        inputs=logs[2],
+        rotor_thrusts=logs[3],
+        drone_ids=tuple(d.id for d in scenario.drones),
+        plant=plants,
+        status=status.copy(),
+        touchdown_time=np.where(np.isnan(contact[:, K.C_SPEED]), np.nan, contact[:, K.C_TIME]),
+        touchdown_speed=contact[:, K.C_SPEED].copy(),
+        events=_events(scenario, status, contact),
+        scenario_name=scenario.name,
+        scenario_text=scenario.text,
+        controller=design.name,
+        seed=scenario.seed,
+        settling_band=scenario.metrics.settling_band,
+        version=__version__,
+    )
+
+
+def _events(scenario: Scenario, status: np.ndarray, contact: np.ndarray) -> tuple[Event, ...]:
+    events = [
+        Event(f.time, "rotor_failure", f.drone, f"rotor {f.rotor + 1} of {scenario.drones[f.drone].id}")
+        for f in scenario.rotor_failures
+        if f.time <= scenario.duration
+    ]
+    for w in scenario.winds:
+        drone = w.drones[0] if len(w.drones) == 1 else -1
+        events.append(Event(w.start, "wind", drone, f"{w.shape} {list(w.force)} N until {w.end} s"))
+    for i in range(scenario.n_drones):
+        if np.isnan(contact[i, K.C_TIME]):
+            continue
+        reason = int(contact[i, K.C_REASON])
+        speed = contact[i, K.C_SPEED]
+        if reason in (K.REASON_NONFINITE, K.REASON_ATTITUDE):
+            kind = "divergence"
+            detail = K.REASON_NAMES[reason]
+        else:
+            kind = "touchdown" if status[i] == K.LANDED else "crash"
+            detail = f"{speed:.3f} m/s, tilt {contact[i, K.C_TILT]:.3f} rad"
+        events.append(Event(float(contact[i, K.C_TIME]), kind, i, detail))
+    return tuple(sorted(events, key=lambda e: (e.time, e.drone)))
