@@ -10,7 +10,7 @@ from formflight.control.lqr import lqr_row
 from formflight.dynamics import layout as L
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def control_row(kind, gains, x, sp, mem, saturated, dt, u):
     """Run the law of controller ``kind`` for one drone (see ``control.base``)."""
     if kind == LQR:

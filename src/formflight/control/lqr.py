@@ -169,19 +169,19 @@ def design_lqr_integral(
     )
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
 def wrap_angle(a: float) -> float:
     """An angle difference wrapped to [-pi, pi) [rad]."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _position_error(x, sp, c):
     """Component c of e = r - y_p, eq. (42) [m]."""
     return sp[L.SP_X + c] - x[L.X + c]
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
 def lqr_row(gains, x, sp, mem, saturated, dt, u):
     """Eq. (44) for one drone; updates the integrator ``mem`` (3,) in place.
 

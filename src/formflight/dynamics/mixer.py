@@ -66,7 +66,7 @@ def mixer_matrix(params: QuadParams, kind: str = "plus") -> np.ndarray:
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def allocate_row(
     alloc: np.ndarray, wrench: np.ndarray, t_max: float, health: np.ndarray, rotors: np.ndarray
 ) -> bool:
@@ -90,7 +90,7 @@ def allocate_row(
     return saturated
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def apply_mixer_row(mixer: np.ndarray, rotors: np.ndarray, wrench: np.ndarray) -> None:
     """The wrench that rotor thrusts produce on the airframe, ``wrench = mixer @ rotors``."""
     for j in range(L.N_INPUT):

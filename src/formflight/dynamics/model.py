@@ -19,7 +19,7 @@ NONLINEAR, LINEAR = 0, 1
 PLANT_KINDS = {"nonlinear": NONLINEAR, "linear": LINEAR}
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
 def nonlinear_row(p: np.ndarray, x: np.ndarray, u: np.ndarray, f: np.ndarray, out: np.ndarray):
     """Eqs (1), (2), (5), (6) for one drone, plus an external world force.
 
@@ -76,7 +76,7 @@ def nonlinear_row(p: np.ndarray, x: np.ndarray, u: np.ndarray, f: np.ndarray, ou
     out[L.Z] = r20 * vx + r21 * vy + r22 * vz
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
 def linear_row(p: np.ndarray, x: np.ndarray, u: np.ndarray, f: np.ndarray, out: np.ndarray):
     """Eq. (37) for one drone: the model linearised at hover, same arguments as ``nonlinear_row``.
 
@@ -99,7 +99,7 @@ def linear_row(p: np.ndarray, x: np.ndarray, u: np.ndarray, f: np.ndarray, out: 
     out[L.Z] = -x[L.VZ]
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
 def plant_row(kind: int, p: np.ndarray, x: np.ndarray, u: np.ndarray, f: np.ndarray, out):
     """Dispatch to the nonlinear (``NONLINEAR``) or linear (``LINEAR``) plant."""
     if kind == LINEAR:
@@ -150,7 +150,7 @@ def state_derivative(
     return out[0] if single else out
 
 
-@nb.njit(cache=True, fastmath=FASTMATH)
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
 def world_vertical_speed(x: np.ndarray) -> float:
     """dz/dt of eq. (5) for one drone [m/s, up positive]."""
     th, ph = x[L.THETA], x[L.PHI]

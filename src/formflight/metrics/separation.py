@@ -37,7 +37,7 @@ def separation_over_time(positions: np.ndarray) -> np.ndarray:
         pts = pts[np.isfinite(pts).all(axis=1)]
         if len(pts) >= 2:
             # k=2: the nearest point to each point other than itself.
-            nearest, _ = cKDTree(pts).query(pts, k=2)
+            nearest, _ = _tree(pts).query(pts, k=2, workers=-1)
             out[k] = nearest[:, 1].min()
     return out
 
@@ -84,8 +84,8 @@ def _close_pairs(pts: np.ndarray, distance: float) -> np.ndarray:
     if index.size < 2:
         return np.empty(0, dtype=np.int64)
     sub = pts[index]
-    # A hair beyond the distance so rounding in the tree cannot drop a pair; the exact test is below.
-    pairs = cKDTree(sub).query_pairs(distance * (1 + 1e-9), output_type="ndarray")
+    # A hair beyond the distance so rounding in the tree cannot drop a pair; exact test below.
+    pairs = _tree(sub).query_pairs(distance * (1 + 1e-9), output_type="ndarray")
     if pairs.size == 0:
         return np.empty(0, dtype=np.int64)
     d = np.linalg.norm(sub[pairs[:, 0]] - sub[pairs[:, 1]], axis=1)
@@ -94,8 +94,14 @@ def _close_pairs(pts: np.ndarray, distance: float) -> np.ndarray:
     return np.unique(np.minimum(i, j).astype(np.int64) * n + np.maximum(i, j))
 
 
+def _tree(points: np.ndarray) -> cKDTree:
+    """KD-tree of ``(M, 3)`` points, built for one query."""
+    # A tree is used once per sample: the faster unbalanced build beats faster queries.
+    return cKDTree(points, balanced_tree=False, compact_nodes=False)
+
+
 def _pair_distances(p: np.ndarray) -> np.ndarray:
-    """Distances of all pairs i < j at each sample, ``(T, N (N - 1) / 2)`` [m]; inf if non-finite."""
+    """Distances of all pairs i < j per sample, ``(T, N (N - 1) / 2)`` [m]; inf if non-finite."""
     i, j = np.triu_indices(p.shape[1], k=1)
     dist = np.linalg.norm(p[:, i] - p[:, j], axis=-1)
     return np.where(np.isfinite(dist), dist, np.inf)

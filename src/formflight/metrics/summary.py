@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from formflight.metrics import energy, separation
-from formflight.metrics.step import step_metrics
+from formflight.metrics.step import StepMetrics, step_metrics
 from formflight.simulation import kernel
 from formflight.simulation.result import SimResult
 
@@ -126,20 +126,14 @@ def summarize(result: SimResult, collision_distance: float | None = None) -> Met
         for i, drone_id in enumerate(result.drone_ids)
     )
 
-    has_step = np.isfinite(np.asarray(step.step_time_s))
-    settled_at = np.asarray(step.settled_at_s)[has_step]
-    all_settled = has_step.any() and bool(np.isfinite(settled_at).all())
+    settling, mean_settling = _swarm_settling(step)
     total_energy = float(rotor.sum())
     displacement = float(np.linalg.norm(pos[-1] - pos[0], axis=-1).sum())
+    swarm_efficiency = displacement / total_energy * 1e3 if total_energy > 0 else math.nan
     swarm = SwarmMetrics(
         n_drones=result.n_drones,
-        # The swarm settles when its last drone does, counted from its first step.
-        settling_time_s=float(settled_at.max() - np.asarray(step.step_time_s)[has_step].min())
-        if all_settled
-        else math.nan,
-        mean_settling_time_s=float(np.asarray(step.settling_time_s)[has_step].mean())
-        if all_settled
-        else math.nan,
+        settling_time_s=settling,
+        mean_settling_time_s=mean_settling,
         max_overshoot_pct=_nanmax(np.asarray(step.overshoot_pct)),
         rms_error_m=float(np.sqrt(np.mean(err**2))),
         max_final_error_m=float(err[-1].max()),
@@ -148,14 +142,28 @@ def summarize(result: SimResult, collision_distance: float | None = None) -> Met
         collision_distance_m=float(collision_distance),
         distance_m=float(distance.sum()),
         rotor_energy_j=total_energy,
-        energy_efficiency_m_per_kj=displacement / total_energy * 1e3
-        if total_energy > 0
-        else math.nan,
+        energy_efficiency_m_per_kj=swarm_efficiency,
         mean_kinetic_energy_j=float(kinetic.mean()),
         landed=int(np.sum(status == kernel.LANDED)),
         crashed=int(np.sum((status == kernel.CRASHED) | (status == kernel.DIVERGED))),
     )
     return Metrics(swarm=swarm, drones=drones)
+
+
+def _swarm_settling(step: StepMetrics) -> tuple[float, float]:
+    """Swarm settling time and mean per-drone settling time over the drones with a step [s].
+
+    The swarm settles when its last drone does, counted from the first step of
+    any drone; NaN (both) if no drone has a step or one of them never settles.
+    """
+    step_time = np.asarray(step.step_time_s, dtype=float)
+    has_step = np.isfinite(step_time)
+    settled_at = np.asarray(step.settled_at_s, dtype=float)[has_step]
+    if not has_step.any() or not np.isfinite(settled_at).all():
+        return math.nan, math.nan
+    settling = float(settled_at.max() - step_time[has_step].min())
+    mean = float(np.asarray(step.settling_time_s, dtype=float)[has_step].mean())
+    return settling, mean
 
 
 def _nanmax(values: np.ndarray) -> float:

@@ -19,7 +19,7 @@ _S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(
 _TWO53 = 1.0 / 9007199254740992.0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _mix(z):
     """The splitmix64 finaliser, a bijective 64-bit mix."""
     z = (z ^ (z >> _S30)) * _M1
@@ -27,13 +27,13 @@ def _mix(z):
     return z ^ (z >> _S31)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _uniform(key, a, b, c):
     z = _mix(key ^ _mix(np.uint64(a) * _GOLDEN + _mix(np.uint64(b) * _GOLDEN + np.uint64(c))))
     return (np.float64(z >> _S11) + 1.0) * _TWO53  # in (0, 1]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def normal(key, drone, step, channel):
     """A standard normal draw for (drone, step, channel), by Box-Muller."""
     u1 = _uniform(key, drone, step, 2 * channel)

@@ -126,7 +126,6 @@ def run(
     common = (
         substeps,
         sim.dt_physics,
-        PLANT_KINDS[sim.plant],
         pack(list(plants), n),
         MIXER_KINDS[sim.mixer],
         np.linalg.inv(mixer_matrix(scenario.model, sim.mixer)),
@@ -152,8 +151,9 @@ def run(
         t = k0 * sim.dt_control
         setpoint = planner.setpoints(Inbox(t, state.copy()))
         last = k0 + per_tick >= total
-        K.advance(state, memory, saturated, status, airborne, contact, k0, per_tick, last,
-                  *common, setpoint, *tail)  # fmt: skip
+        args = (state, memory, saturated, status, airborne, contact, k0, per_tick, last,
+                *common, setpoint, *tail)  # fmt: skip
+        K.advance(PLANT_KINDS[sim.plant], args)
         if np.any(status == K.DIVERGED):
             i = int(np.flatnonzero(status == K.DIVERGED)[0])
             reason = K.REASON_NAMES[int(contact[i, K.C_REASON])]
