@@ -19,6 +19,22 @@ NONLINEAR, LINEAR = 0, 1
 PLANT_KINDS = {"nonlinear": NONLINEAR, "linear": LINEAR}
 
 
+# Trig row layout: sin and cos of theta, phi, psi.
+SIN_TH, COS_TH, SIN_PH, COS_PH, SIN_PS, COS_PS = range(6)
+N_TRIG = 6
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+def fill_trig(x: np.ndarray, trig: np.ndarray) -> None:
+    """Sines and cosines of the attitude of state x into ``trig`` (6,)."""
+    trig[SIN_TH] = math.sin(x[L.THETA])
+    trig[COS_TH] = math.cos(x[L.THETA])
+    trig[SIN_PH] = math.sin(x[L.PHI])
+    trig[COS_PH] = math.cos(x[L.PHI])
+    trig[SIN_PS] = math.sin(x[L.PSI])
+    trig[COS_PS] = math.cos(x[L.PSI])
+
+
 @nb.njit(cache=True, fastmath=FASTMATH, inline="always")
 def nonlinear_row(p: np.ndarray, x: np.ndarray, u: np.ndarray, f: np.ndarray, out: np.ndarray):
     """Eqs (1), (2), (5), (6) for one drone, plus an external world force.
@@ -32,6 +48,18 @@ def nonlinear_row(p: np.ndarray, x: np.ndarray, u: np.ndarray, f: np.ndarray, ou
         ``R^T f / m`` with ``R`` the body-to-world rotation of eq. (5).
     out : (12,) the state derivative, written in place.
     """
+    trig = np.empty(N_TRIG)
+    fill_trig(x, trig)
+    nonlinear_trig_row(p, x, trig, u, f, out)
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+def nonlinear_trig_row(p, x, trig, u, f, out):
+    """``nonlinear_row`` with the attitude's sines and cosines given in ``trig`` (6,).
+
+    The compiled loop gets them cheaply for the RK4 stages (see
+    ``simulation.kernel``); they must equal those of x's angles.
+    """
     g = p[L.P_G]
     m = p[L.P_MASS]
     jx = p[L.P_JX]
@@ -40,11 +68,10 @@ def nonlinear_row(p: np.ndarray, x: np.ndarray, u: np.ndarray, f: np.ndarray, ou
     gyro = p[L.P_KWT] / p[L.P_KMT] * p[L.P_JMP]
     vx, vy, vz = x[L.VX], x[L.VY], x[L.VZ]
     wx, wy, wz = x[L.WX], x[L.WY], x[L.WZ]
-    th, ph, ps = x[L.THETA], x[L.PHI], x[L.PSI]
     thrust, mx, my, mz = u[L.T], u[L.MX], u[L.MY], u[L.MZ]
-    sth, cth = math.sin(th), math.cos(th)
-    sph, cph = math.sin(ph), math.cos(ph)
-    sps, cps = math.sin(ps), math.cos(ps)
+    sth, cth = trig[SIN_TH], trig[COS_TH]
+    sph, cph = trig[SIN_PH], trig[COS_PH]
+    sps, cps = trig[SIN_PS], trig[COS_PS]
 
     # Body-to-world rotation, the coefficients of eq. (5) (z up, body z down).
     r00 = cps * cth
@@ -97,6 +124,12 @@ def linear_row(p: np.ndarray, x: np.ndarray, u: np.ndarray, f: np.ndarray, out: 
     out[L.X] = x[L.VX]
     out[L.Y] = x[L.VY]
     out[L.Z] = -x[L.VZ]
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+def linear_trig_row(p, x, trig, u, f, out):
+    """``linear_row`` with the signature of ``nonlinear_trig_row``; eq. (37) needs no trig."""
+    linear_row(p, x, u, f, out)
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline="always")

@@ -17,7 +17,15 @@ from formflight._jit import FASTMATH
 from formflight.control.laws import control_row
 from formflight.dynamics import layout as L
 from formflight.dynamics.mixer import allocate_row, apply_mixer_row, fill_mixer
-from formflight.dynamics.model import LINEAR, linear_row, nonlinear_row, world_vertical_speed
+from formflight.dynamics.model import (
+    LINEAR,
+    N_TRIG,
+    NONLINEAR,
+    fill_trig,
+    linear_trig_row,
+    nonlinear_trig_row,
+    world_vertical_speed,
+)
 from formflight.simulation.noise import normal
 
 FLYING, LANDED, CRASHED, DIVERGED = 0, 1, 2, 3
@@ -54,25 +62,35 @@ def wind_force(wind, mask, i, t, out):
             out[c] += scale * wind[e, W_FX + c]
 
 
+# Below this angle step [rad] the series of _rotate are exact to double precision
+# (the first omitted term, d^9/9!, is under 1e-17).
+_SERIES_MAX = 0.05
+
+
 @nb.njit(cache=True, fastmath=FASTMATH, inline="always")
-def _rk4(rhs, p, x, u, wind, mask, i, t, h, k1, k2, k3, k4, tmp, force, out):
-    """One classical RK4 step of the plant ``rhs`` from x at time t to out at t + h."""
-    n = x.shape[0]
-    wind_force(wind, mask, i, t, force)
-    rhs(p, x, u, force, k1)
-    for s in range(n):
-        tmp[s] = x[s] + 0.5 * h * k1[s]
-    wind_force(wind, mask, i, t + 0.5 * h, force)
-    rhs(p, tmp, u, force, k2)
-    for s in range(n):
-        tmp[s] = x[s] + 0.5 * h * k2[s]
-    rhs(p, tmp, u, force, k3)
-    for s in range(n):
-        tmp[s] = x[s] + h * k3[s]
-    wind_force(wind, mask, i, t + h, force)
-    rhs(p, tmp, u, force, k4)
-    for s in range(n):
-        out[s] = x[s] + h / 6.0 * (k1[s] + 2.0 * k2[s] + 2.0 * k3[s] + k4[s])
+def _rotate(s0, c0, d):
+    """sin and cos of (a + d) from those of a, by the angle-addition formulas."""
+    if abs(d) < _SERIES_MAX:
+        d2 = d * d
+        sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)))
+        cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)))
+    else:
+        sd = math.sin(d)
+        cd = math.cos(d)
+    return s0 * cd + c0 * sd, c0 * cd - s0 * sd
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+def _shifted_trig(trig0, x0, x, trig):
+    """Attitude sines and cosines of an RK4 stage state x from those of the step's start x0.
+
+    Within one physics step the angles move by a few milliradians, so a short
+    series replaces the 6 library calls of every stage but the first.
+    """
+    for ang in range(3):
+        sn, cs = _rotate(trig0[2 * ang], trig0[2 * ang + 1], x[L.THETA + ang] - x0[L.THETA + ang])
+        trig[2 * ang] = sn
+        trig[2 * ang + 1] = cs
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline="always")
@@ -90,14 +108,15 @@ def _stop_motion(x):
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline="always")
-def _fly_drone(rhs, i, a, c):
-    """Advance drone i through one chunk; ``a`` is the tuple of ``advance``'s arguments."""
+def _fly_drone(rhs, i, a, use_noise):
+    """Advance drone i of plant ``rhs`` through one chunk; ``a`` is ``advance``'s ``args``."""
     (state, memory, saturated, status, airborne, contact, k0, n_steps, log_final, substeps,
      dt_physics, plant_params, mixer_kind, alloc, ctrl_kind, gains, dt_control, setpoint,
      fail_time, wind, wind_mask, noise_std, noise_key, ground_z, touchdown_limit,
      max_landing_tilt, max_tilt, crash_on_divergence, log_every, log_state, log_setpoint,
      log_input, log_rotor) = a  # fmt: skip
-    use_noise = c
+    # Separate small arrays, not views of one buffer: the compiler then knows
+    # they do not alias and keeps the RK4 stages in registers.
     x = state[i].copy()
     xn = np.empty(L.N_STATE)
     meas = np.empty(L.N_STATE)
@@ -112,6 +131,8 @@ def _fly_drone(rhs, i, a, c):
     rotors = np.zeros(L.N_ROTOR)
     health = np.ones(L.N_ROTOR)
     mixer = np.empty((L.N_ROTOR, L.N_ROTOR))
+    trig0 = np.empty(N_TRIG)
+    trig = np.empty(N_TRIG)
     p = plant_params[i]
     fill_mixer(p[L.P_ARM], p[L.P_KMT], mixer_kind, mixer)
     mem = memory[i]
@@ -153,8 +174,28 @@ def _fly_drone(rhs, i, a, c):
                     changed = True
             if changed:
                 apply_mixer_row(mixer, rotors, wrench)
-            _rk4(rhs, p, x, wrench, wind, wind_mask, i, ts, dt_physics,
-                 k1, k2, k3, k4, tmp, force, xn)  # fmt: skip
+            # Classical RK4 with the wrench held; the stage loops are written
+            # out here because a separate stage function compiles ~4x slower.
+            h = dt_physics
+            fill_trig(x, trig0)
+            wind_force(wind, wind_mask, i, ts, force)
+            rhs(p, x, trig0, wrench, force, k1)
+            for s in range(L.N_STATE):
+                tmp[s] = x[s] + 0.5 * h * k1[s]
+            _shifted_trig(trig0, x, tmp, trig)
+            wind_force(wind, wind_mask, i, ts + 0.5 * h, force)
+            rhs(p, tmp, trig, wrench, force, k2)
+            for s in range(L.N_STATE):
+                tmp[s] = x[s] + 0.5 * h * k2[s]
+            _shifted_trig(trig0, x, tmp, trig)
+            rhs(p, tmp, trig, wrench, force, k3)
+            for s in range(L.N_STATE):
+                tmp[s] = x[s] + h * k3[s]
+            _shifted_trig(trig0, x, tmp, trig)
+            wind_force(wind, wind_mask, i, ts + h, force)
+            rhs(p, tmp, trig, wrench, force, k4)
+            for s in range(L.N_STATE):
+                xn[s] = x[s] + h / 6.0 * (k1[s] + 2.0 * k2[s] + 2.0 * k3[s] + k4[s])
             finite = True
             for s in range(L.N_STATE):
                 if not math.isfinite(xn[s]):
@@ -197,28 +238,35 @@ def _any_noise(noise_std):
     return False
 
 
-@nb.njit(parallel=True, cache=True, fastmath=FASTMATH)
-def _advance_parallel(plant_kind, a):
-    use_noise = _any_noise(a[21])
-    for i in nb.prange(a[0].shape[0]):
-        if plant_kind == LINEAR:
-            _fly_drone(linear_row, i, a, use_noise)
-        else:
-            _fly_drone(nonlinear_row, i, a, use_noise)
+# The plant is fixed at compile time: ``_fly_drone`` is inlined into one
+# wrapper per plant (a run-time plant switch inside the RK4 stages costs about
+# 3x), and the wrappers are ordinary calls from the parallel loops, once per
+# drone and chunk.
+@nb.njit(cache=True, fastmath=FASTMATH)
+def _fly_nonlinear(i, a, use_noise):
+    _fly_drone(nonlinear_trig_row, i, a, use_noise)
 
 
 @nb.njit(cache=True, fastmath=FASTMATH)
-def _advance_serial(plant_kind, a):
+def _fly_linear(i, a, use_noise):
+    _fly_drone(linear_trig_row, i, a, use_noise)
+
+
+@nb.njit(parallel=True, cache=True, fastmath=FASTMATH)
+def _parallel_nonlinear(a):
     use_noise = _any_noise(a[21])
-    for i in range(a[0].shape[0]):
-        if plant_kind == LINEAR:
-            _fly_drone(linear_row, i, a, use_noise)
-        else:
-            _fly_drone(nonlinear_row, i, a, use_noise)
+    for i in nb.prange(a[0].shape[0]):
+        _fly_nonlinear(i, a, use_noise)
 
 
-# Below this many drone-steps per call, waking the thread pool costs more than it saves.
-PARALLEL_MIN_WORK = 20_000
+@nb.njit(parallel=True, cache=True, fastmath=FASTMATH)
+def _parallel_linear(a):
+    use_noise = _any_noise(a[21])
+    for i in nb.prange(a[0].shape[0]):
+        _fly_linear(i, a, use_noise)
+
+
+_LOOPS = {NONLINEAR: _parallel_nonlinear, LINEAR: _parallel_linear}
 
 
 def advance(plant_kind: int, args: tuple) -> None:
@@ -243,8 +291,4 @@ def advance(plant_kind: int, args: tuple) -> None:
     plant is chosen here, outside the loops, so each loop is compiled for one
     plant.
     """
-    work = args[0].shape[0] * args[7] * args[9]
-    if work >= PARALLEL_MIN_WORK:
-        _advance_parallel(plant_kind, args)
-    else:
-        _advance_serial(plant_kind, args)
+    _LOOPS[plant_kind](args)

@@ -159,7 +159,7 @@ def run(
             reason = K.REASON_NAMES[int(contact[i, K.C_REASON])]
             raise DivergenceError(
                 f"drone {scenario.drones[i].id} diverged at t = {contact[i, K.C_TIME]:.3f} s "
-                f"({reason}); set simulation.on_divergence = \"crash\" to mark it crashed instead"
+                f'({reason}); set simulation.on_divergence = "crash" to mark it crashed instead'
             )
         if progress is not None:
             progress((k0 + per_tick) * sim.dt_control, scenario.duration)
@@ -187,7 +187,12 @@ def run(
 
 def _events(scenario: Scenario, status: np.ndarray, contact: np.ndarray) -> tuple[Event, ...]:
     events = [
-        Event(f.time, "rotor_failure", f.drone, f"rotor {f.rotor + 1} of {scenario.drones[f.drone].id}")
+        Event(
+            f.time,
+            "rotor_failure",
+            f.drone,
+            f"rotor {f.rotor + 1} of {scenario.drones[f.drone].id}",
+        )
         for f in scenario.rotor_failures
         if f.time <= scenario.duration
     ]

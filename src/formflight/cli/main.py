@@ -1,0 +1,231 @@
+"""The ``formflight`` command line: parsing and printing only."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from formflight.errors import FormflightError
+
+app = typer.Typer(
+    help="Distributed formation control of UAV swarms.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+out = Console()
+err = Console(stderr=True)
+
+
+def main() -> None:
+    """Entry point: run the app; a formflight error is one line on stderr and exit 2."""
+    try:
+        app(standalone_mode=False)
+    except FormflightError as exc:
+        err.print(f"formflight: error: {exc}", markup=False, highlight=False, soft_wrap=True)
+        sys.exit(2)
+    except typer.Abort:
+        sys.exit(130)
+    except typer.Exit as exc:
+        sys.exit(exc.exit_code)
+    except Exception as exc:  # click usage errors and the like
+        import click
+
+        if isinstance(exc, click.ClickException):
+            exc.show()
+            sys.exit(exc.exit_code)
+        raise
+
+
+@app.command()
+def scenarios() -> None:
+    """List the built-in scenarios, one line each."""
+    from formflight.io.scenario import builtin_names, load_scenario
+
+    for name in builtin_names():
+        sc = load_scenario(name)
+        out.print(f"{name:28s} {sc.description}", markup=False, highlight=False)
+
+
+@app.command()
+def show(name: str) -> None:
+    """Print a built-in scenario's TOML, to copy and edit."""
+    from formflight.io.scenario import builtin_text
+
+    sys.stdout.write(builtin_text(name))
+
+
+@app.command()
+def validate(file: str) -> None:
+    """Check a scenario file (or built-in name) and say what it holds."""
+    from formflight.io.scenario import load_scenario
+
+    sc = load_scenario(file)
+    out.print(
+        f"{file}: ok: {sc.name!r}, {sc.n_drones} drone(s), {sc.duration:g} s, "
+        f"plant {sc.simulation.plant}, controller {sc.controller.type}",
+        markup=False,
+        highlight=False,
+    )
+
+
+@app.command("run")
+def run_command(
+    scenario: Annotated[str, typer.Argument(help="Built-in name or scenario file.")],
+    controller: Annotated[str | None, typer.Option(help="Override the controller (lqr).")] = None,
+    out_dir: Annotated[
+        Path | None, typer.Option("--out", help="Write result.nc and metrics.json here.")
+    ] = None,
+    seed: Annotated[int | None, typer.Option(help="Override the scenario's seed.", min=0)] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Simulate a scenario and print its metrics."""
+    from formflight.io.results import save
+    from formflight.io.scenario import load_scenario
+    from formflight.metrics import summarize
+    from formflight.simulation import run
+
+    sc = load_scenario(scenario)
+    if seed is not None:
+        sc = sc.replace(seed=seed)
+    if out_dir is not None and out_dir.exists() and not out_dir.is_dir():
+        raise FormflightError(f"{out_dir}: --out: exists and is not a folder")
+    result = _with_progress(sc, controller, run)
+    metrics = summarize(result).to_dict()
+    summary = {
+        "scenario": sc.name,
+        "controller": result.controller,
+        "seed": sc.seed,
+        "metrics": metrics,
+    }
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        save(result, out_dir / "result.nc")
+        _write_atomic(out_dir / "metrics.json", json.dumps(summary, indent=2) + "\n")
+    if as_json:
+        sys.stdout.write(json.dumps(summary) + "\n")
+        return
+    _print_metrics(summary)
+    if out_dir is not None:
+        out.print(f"wrote {out_dir / 'result.nc'} and {out_dir / 'metrics.json'}", markup=False)
+
+
+@app.command("bench")
+def bench_command(
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    sizes: Annotated[
+        str, typer.Option(help="Comma-separated swarm sizes.")
+    ] = "1,10,100,1000,10000",
+    repeats: Annotated[int, typer.Option(help="Timed runs per size (median).", min=1)] = 3,
+) -> None:
+    """Drone-steps per second of the full loop (nonlinear plant, LQR-I, mixer, RK4 at 1 ms)."""
+    from formflight.simulation.bench import bench, compile_time
+
+    try:
+        ns = [int(s) for s in sizes.split(",") if s.strip()]
+    except ValueError:
+        raise FormflightError(f"--sizes: not a list of integers: {sizes!r}") from None
+    if not ns or min(ns) < 1:
+        raise FormflightError(f"--sizes: sizes must be positive integers: {sizes!r}")
+    first = compile_time()
+    results = []
+    for n in ns:
+        if not as_json:
+            err.print(f"bench: {n} drones ...", markup=False)
+        results.append(bench(n, repeats))
+    threads = _threads()
+    if as_json:
+        payload = {
+            "compile_or_cache_load_s": first,
+            "threads": threads,
+            "results": [r.__dict__ | {"runs_wall_s": list(r.runs_wall_s)} for r in results],
+        }
+        sys.stdout.write(json.dumps(payload) + "\n")
+        return
+    table = Table(title=f"formflight bench ({threads} threads; first run {first:.2f} s)")
+    for col in ("drones", "drone-steps/s", "dt [s]", "sim time [s]", "median wall [s]", "runs"):
+        table.add_column(col, justify="right")
+    for r in results:
+        table.add_row(
+            str(r.n_drones),
+            f"{r.drone_steps_per_s:.3g}",
+            f"{r.dt_s:g}",
+            f"{r.duration_s:g}",
+            f"{r.median_wall_s:.3f}",
+            str(r.repeats),
+        )
+    out.print(table)
+
+
+def _threads() -> int:
+    import numba
+
+    return int(numba.get_num_threads())
+
+
+def _with_progress(sc: Any, controller: str | None, run: Any) -> Any:
+    """Run with a progress bar on stderr when stderr is a terminal."""
+    if not sys.stderr.isatty():
+        return run(sc, controller=controller)
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    with Progress(
+        TextColumn(f"{sc.name}"),
+        BarColumn(),
+        TextColumn("{task.completed:.1f}/{task.total:.1f} s"),
+        TimeRemainingColumn(),
+        console=err,
+        transient=True,
+    ) as bar:
+        task = bar.add_task("sim", total=sc.duration)
+        return run(sc, controller=controller, progress=lambda t, d: bar.update(task, completed=t))
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def _print_metrics(summary: dict[str, Any]) -> None:
+    swarm = summary["metrics"]["swarm"]
+    table = Table(title=f"{summary['scenario']} ({summary['controller']}, seed {summary['seed']})")
+    table.add_column("swarm metric")
+    table.add_column("value", justify="right")
+    for key, value in swarm.items():
+        table.add_row(key, _fmt(value))
+    out.print(table)
+    drones = summary["metrics"]["drones"]
+    if not drones:
+        return
+    keys = [
+        "status",
+        "settling_time_s",
+        "overshoot_pct",
+        "rms_error_m",
+        "final_error_m",
+        "distance_m",
+        "rotor_energy_j",
+    ]
+    per = Table(title="per drone" + (" (first 20)" if len(drones) > 20 else ""))
+    per.add_column("id")
+    for k in keys:
+        per.add_column(k, justify="right")
+    for d in drones[:20]:
+        per.add_row(d["id"], *(_fmt(d[k]) for k in keys))
+    out.print(per)

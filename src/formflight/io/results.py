@@ -1,0 +1,140 @@
+"""Result files: a ``SimResult`` as netCDF (through xarray), and back.
+
+Dimensions are ``time``, ``drone``, ``state`` (and ``setpoint``, ``input``,
+``rotor``, ``param``, ``event``); the scenario text, seed, controller and
+formflight version are attributes. Files are written to a temporary name in
+the same folder and renamed, so a reader never sees half a file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from formflight.dynamics import layout as L
+from formflight.dynamics.params import QuadParams
+from formflight.errors import ResultFileError
+from formflight.simulation.result import Event, SimResult
+
+FORMAT = "formflight-result"
+FORMAT_VERSION = 1
+_PARAMS = tuple(f.name for f in dataclasses.fields(QuadParams))
+_SETPOINT_NAMES = ("x", "y", "z", "yaw")
+
+
+def to_dataset(result: SimResult) -> xr.Dataset:
+    """The result as an ``xarray.Dataset`` with named dimensions and units."""
+    drone = list(result.drone_ids)
+    plant = np.array([[getattr(p, k) for k in _PARAMS] for p in result.plant])
+    ev = result.events
+    ds = xr.Dataset(
+        {
+            "states": (("time", "drone", "state"), result.states, {"units": "see state_units"}),
+            "setpoints": (
+                ("time", "drone", "setpoint"),
+                result.setpoints,
+                {"units": "m, m, m, rad"},
+            ),
+            "inputs": (("time", "drone", "input"), result.inputs, {"units": "N, N m, N m, N m"}),
+            "rotor_thrusts": (("time", "drone", "rotor"), result.rotor_thrusts, {"units": "N"}),
+            "status": (("drone",), result.status.astype(np.int32)),
+            "touchdown_time": (("drone",), result.touchdown_time, {"units": "s"}),
+            "touchdown_speed": (("drone",), result.touchdown_speed, {"units": "m/s"}),
+            "plant": (("drone", "param"), plant),
+            "event_time": (("event",), np.array([e.time for e in ev], dtype=float), {"units": "s"}),
+            "event_kind": (("event",), np.array([e.kind for e in ev], dtype=object)),
+            "event_drone": (("event",), np.array([e.drone for e in ev], dtype=np.int32)),
+            "event_detail": (("event",), np.array([e.detail for e in ev], dtype=object)),
+        },
+        coords={
+            "time": ("time", result.time, {"units": "s"}),
+            "drone": ("drone", np.array(drone, dtype=object)),
+            "state": ("state", np.array(L.STATE_NAMES, dtype=object)),
+            "state_units": ("state", np.array(L.STATE_UNITS, dtype=object)),
+            "setpoint": ("setpoint", np.array(_SETPOINT_NAMES, dtype=object)),
+            "input": ("input", np.array(L.INPUT_NAMES, dtype=object)),
+            "rotor": ("rotor", np.arange(1, L.N_ROTOR + 1, dtype=np.int32)),
+            "param": ("param", np.array(_PARAMS, dtype=object)),
+        },
+        attrs={
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "scenario_name": result.scenario_name,
+            "scenario_text": result.scenario_text,
+            "controller": result.controller,
+            "seed": result.seed,
+            "settling_band": result.settling_band,
+            "formflight_version": result.version,
+        },
+    )
+    return ds
+
+
+def save(result: SimResult, path: str | Path) -> Path:
+    """Write ``result`` to the netCDF file ``path``, atomically; returns the path."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        to_dataset(result).to_netcdf(tmp, engine="netcdf4")
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def load(path: str | Path) -> SimResult:
+    """Read a result file written by ``save``.
+
+    Raises
+    ------
+    ResultFileError
+        The file is missing, unreadable or not a formflight result.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ResultFileError(f"{path}: no such file")
+    try:
+        with xr.open_dataset(path, engine="netcdf4") as ds:
+            ds.load()
+    except (OSError, ValueError) as exc:
+        raise ResultFileError(f"{path}: not a readable netCDF file ({exc})") from None
+    if ds.attrs.get("format") != FORMAT:
+        raise ResultFileError(f"{path}: not a formflight result file (no format = {FORMAT!r})")
+    plant = tuple(
+        QuadParams(**{k: float(v) for k, v in zip(_PARAMS, row, strict=True)})
+        for row in ds["plant"].values
+    )
+    events = tuple(
+        Event(float(t), str(k), int(d), str(s))
+        for t, k, d, s in zip(
+            ds["event_time"].values,
+            ds["event_kind"].values,
+            ds["event_drone"].values,
+            ds["event_detail"].values,
+            strict=True,
+        )
+    )
+    return SimResult(
+        time=ds["time"].values,
+        states=ds["states"].values,
+        setpoints=ds["setpoints"].values,
+        inputs=ds["inputs"].values,
+        rotor_thrusts=ds["rotor_thrusts"].values,
+        drone_ids=tuple(str(d) for d in ds["drone"].values),
+        plant=plant,
+        status=ds["status"].values.astype(np.int64),
+        touchdown_time=ds["touchdown_time"].values,
+        touchdown_speed=ds["touchdown_speed"].values,
+        events=events,
+        scenario_name=str(ds.attrs["scenario_name"]),
+        scenario_text=str(ds.attrs["scenario_text"]),
+        controller=str(ds.attrs["controller"]),
+        seed=int(ds.attrs["seed"]),
+        settling_band=float(ds.attrs["settling_band"]),
+        version=str(ds.attrs["formflight_version"]),
+    )
