@@ -50,8 +50,7 @@ def scenarios() -> None:
     from formflight.io.scenario import builtin_names, load_scenario
 
     for name in builtin_names():
-        sc = load_scenario(name)
-        out.print(f"{name:28s} {sc.description}", markup=False, highlight=False)
+        sys.stdout.write(f"{name:26s} {load_scenario(name).description}\n")
 
 
 @app.command()

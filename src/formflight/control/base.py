@@ -5,7 +5,8 @@ A controller design is a frozen object with
 - ``kind``: the integer code the compiled loop dispatches on,
 - ``name``: its name in scenario files and the CLI,
 - ``packed()``: the flat gain vector its compiled law reads,
-- ``initial_memory(n)``: its memory (integrators, filter states), ``(n, M)``.
+- ``initial_memory(state)``: its memory (integrators, filter states) ``(N, M)``
+  for drones starting at ``state`` ``(N, 12)``.
 
 The law itself is a compiled per-drone function
 ``law(gains, measured_state, setpoint, memory, saturated, dt, u_out)`` that
@@ -37,4 +38,4 @@ class ControllerDesign(Protocol):
 
     def packed(self) -> np.ndarray: ...
 
-    def initial_memory(self, n: int) -> np.ndarray: ...
+    def initial_memory(self, state: np.ndarray) -> np.ndarray: ...

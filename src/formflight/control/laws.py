@@ -59,7 +59,9 @@ def apply(
     x = np.atleast_2d(np.asarray(state, dtype=float))
     n = x.shape[0]
     sp = np.atleast_2d(np.asarray(setpoint, dtype=float))
-    mem = np.array(memory, dtype=float, copy=True).reshape(n, -1)
+    mem = np.array(memory, dtype=float, copy=True)
+    if mem.shape != (n, design.memory_size):
+        raise ValueError(f"memory must have shape {(n, design.memory_size)}, got {mem.shape}")
     sat = np.zeros(n, dtype=np.bool_) if saturated is None else np.asarray(saturated, bool)
     u = np.empty((n, L.N_INPUT))
     _apply_all(design.kind, design.packed(), x, sp, mem, sat, dt, u)

@@ -16,6 +16,21 @@ with ``e = r - y_p`` (eqs 41-43). The law is eq. (44),
 
 where ``u0 = [m g, 0, 0, 0]`` is the hover input of eq. (15) and ``x_hat``
 holds the position and yaw setpoints (all other state setpoints are zero).
+
+Which error the integrator sums is a choice (``integral_error``):
+
+- ``"setpoint"``: ``e = r - y_p`` of eq. (42), as printed. After a setpoint
+  step the integrator fills up during the transient and must then unwind,
+  which costs overshoot and a slow tail unless its weight is tiny, and a tiny
+  weight rejects mass mismatch and wind only slowly.
+- ``"reference_model"`` (formflight's default, our addition): ``e = r_m - y_p``
+  where ``r_m`` is the position of the nominal closed loop without the
+  integrator, ``x_m[k+1] = A_d x_m[k] - B_d K_p (x_m[k] - x_hat)``, run inside
+  the controller from the drone's initial state. On the nominal plant the
+  drone follows ``r_m`` and the integrator stays near zero, so steps do not
+  wind it up; under mismatch or wind the drone leaves ``r_m`` and the
+  integrator acts with its full LQR gain. In steady state ``r_m = r``, so
+  the two errors, and eq. (44), agree.
 """
 
 from __future__ import annotations
@@ -34,12 +49,20 @@ from formflight.dynamics.linear import linearize, position_output
 from formflight.dynamics.params import QuadParams
 
 N_INTEGRAL = 3
-# Packed gain vector: u0 (4), Kp (4x12), Ki (4x3), integral limit (1).
+INTEGRAL_ERRORS = ("reference_model", "setpoint")
+# Packed gain vector: u0 (4), Kp (4x12), Ki (4x3), integral limit (1), mode (1),
+# reference model A_d (12x12) and B_d K_p (12x12).
 _U0 = 0
 _KP = _U0 + L.N_INPUT
 _KI = _KP + L.N_INPUT * L.N_STATE
 _ILIM = _KI + L.N_INPUT * N_INTEGRAL
-_N_GAINS = _ILIM + 1
+_MODE = _ILIM + 1
+_MA = _MODE + 1
+_MBK = _MA + L.N_STATE * L.N_STATE
+_N_GAINS = _MBK + L.N_STATE * L.N_STATE
+# Memory: integrator (3), then the reference model state (12).
+_M_MODEL = N_INTEGRAL
+MEMORY_SIZE = N_INTEGRAL + L.N_STATE
 
 
 def augmented_model(params: QuadParams) -> tuple[np.ndarray, np.ndarray]:
@@ -66,13 +89,8 @@ def sampled_augmented_model(params: QuadParams, dt: float) -> tuple[np.ndarray, 
     integrator is the forward-Euler sum the law applies,
     ``xi[k+1] = xi[k] + dt (r - C_p x[k])``.
     """
-    a, b = linearize(params)
-    n, m = b.shape
-    block = np.zeros((n + m, n + m))
-    block[:n, :n] = a * dt
-    block[:n, n:] = b * dt
-    phi = sla.expm(block)
-    ad, bd = phi[:n, :n], phi[:n, n:]
+    ad, bd = zoh(*linearize(params), dt)
+    n, m = bd.shape
     na = N_INTEGRAL + n
     a_aug = np.eye(na)
     a_aug[:N_INTEGRAL, N_INTEGRAL:] = -dt * position_output()
@@ -80,6 +98,16 @@ def sampled_augmented_model(params: QuadParams, dt: float) -> tuple[np.ndarray, 
     b_aug = np.zeros((na, m))
     b_aug[N_INTEGRAL:, :] = bd
     return a_aug, b_aug
+
+
+def zoh(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation of (A, B) at period ``dt`` [s]."""
+    n, m = b.shape
+    block = np.zeros((n + m, n + m))
+    block[:n, :n] = a * dt
+    block[:n, n:] = b * dt
+    phi = sla.expm(block)
+    return phi[:n, :n], phi[:n, n:]
 
 
 @dataclass(frozen=True)
@@ -99,6 +127,10 @@ class LQRIntegralGains:
         continuous-time design.
     integral_limit : float
         Anti-windup clamp on each integrator state [m s].
+    integral_error : {"reference_model", "setpoint"}
+        What the integrator sums (see the module docstring).
+    model_a, model_bk : ndarray (12, 12)
+        The reference model's ``A_d`` and ``B_d K_p`` at the controller period.
     """
 
     kp: np.ndarray
@@ -106,9 +138,12 @@ class LQRIntegralGains:
     u0: np.ndarray
     dt: float | None
     integral_limit: float
+    integral_error: str
+    model_a: np.ndarray
+    model_bk: np.ndarray
     kind: int = field(default=LQR, init=False)
     name: str = field(default="lqr", init=False)
-    memory_size: int = field(default=N_INTEGRAL, init=False)
+    memory_size: int = field(default=MEMORY_SIZE, init=False)
 
     def packed(self) -> np.ndarray:
         """The flat gain vector the compiled law reads."""
@@ -117,11 +152,21 @@ class LQRIntegralGains:
         g[_KP:_KI] = self.kp.ravel()
         g[_KI:_ILIM] = self.ki.ravel()
         g[_ILIM] = self.integral_limit
+        g[_MODE] = INTEGRAL_ERRORS.index(self.integral_error)
+        g[_MA:_MBK] = self.model_a.ravel()
+        g[_MBK:] = self.model_bk.ravel()
         return g
 
-    def initial_memory(self, n: int) -> np.ndarray:
-        """Zeroed integrator states ``(n, 3)`` [m s]."""
-        return np.zeros((n, N_INTEGRAL))
+    def initial_memory(self, state: np.ndarray) -> np.ndarray:
+        """Memory ``(N, 15)`` for drones starting at ``state`` (N, 12).
+
+        The integrators start at zero [m s]; the reference model starts at
+        the drone's own state.
+        """
+        state = np.atleast_2d(state)
+        mem = np.zeros((state.shape[0], MEMORY_SIZE))
+        mem[:, _M_MODEL:] = state
+        return mem
 
 
 def design_lqr_integral(
@@ -130,6 +175,8 @@ def design_lqr_integral(
     r: np.ndarray,
     dt: float | None = None,
     integral_limit: float = 5.0,
+    integral_error: str = "setpoint",
+    model_dt: float | None = None,
 ) -> LQRIntegralGains:
     """Design the LQR-I gains from the linear model, eqs (37) and (40)-(44).
 
@@ -148,7 +195,18 @@ def design_lqr_integral(
         that rate by construction; None designs the continuous LQR.
     integral_limit : float
         Anti-windup clamp on each integrator state [m s].
+    integral_error : {"reference_model", "setpoint"}
+        What the integrator sums (see the module docstring).
+        Default ``"setpoint"``, eq. (42) as printed.
+    model_dt : float, optional
+        Period at which the law runs, for the reference model [s]; default
+        ``dt``. Required for a continuous design with the reference model.
     """
+    if integral_error not in INTEGRAL_ERRORS:
+        raise ValueError(f"integral_error must be one of {INTEGRAL_ERRORS}, got {integral_error!r}")
+    model_dt = dt if model_dt is None else model_dt
+    if model_dt is None and integral_error == "reference_model":
+        raise ValueError("a continuous design needs model_dt, the period the law runs at")
     q = np.diag(q) if np.ndim(q) == 1 else np.asarray(q, dtype=float)
     r = np.diag(r) if np.ndim(r) == 1 else np.asarray(r, dtype=float)
     if dt is None:
@@ -160,12 +218,20 @@ def design_lqr_integral(
         p = sla.solve_discrete_are(a, b, q, r)
         k = np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
     u0 = np.array([params.hover_thrust, 0.0, 0.0, 0.0])
+    kp = k[:, N_INTEGRAL:].copy()
+    if model_dt is None:  # no reference model in use: zero matrices keep the layout
+        ad, bd = np.zeros((L.N_STATE, L.N_STATE)), np.zeros((L.N_STATE, L.N_INPUT))
+    else:
+        ad, bd = zoh(*linearize(params), model_dt)
     return LQRIntegralGains(
-        kp=k[:, N_INTEGRAL:].copy(),
+        kp=kp,
         ki=-k[:, :N_INTEGRAL].copy(),
         u0=u0,
         dt=dt,
         integral_limit=integral_limit,
+        integral_error=integral_error,
+        model_a=ad,
+        model_bk=bd @ kp,
     )
 
 
@@ -176,35 +242,78 @@ def wrap_angle(a: float) -> float:
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline="always")
-def _position_error(x, sp, c):
-    """Component c of e = r - y_p, eq. (42) [m]."""
-    return sp[L.SP_X + c] - x[L.X + c]
+def _deviation(x, sp, s):
+    """Component s of x - x_hat: the state minus its setpoint (yaw wrapped)."""
+    if s == L.PSI:
+        return wrap_angle(x[s] - sp[L.SP_YAW])
+    if s >= L.X:
+        return x[s] - sp[L.SP_X + s - L.X]
+    return x[s]
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline="always")
 def lqr_row(gains, x, sp, mem, saturated, dt, u):
-    """Eq. (44) for one drone; updates the integrator ``mem`` (3,) in place.
+    """Eq. (44) for one drone; updates the memory ``mem`` (15,) in place.
+
+    The gains come from the model linearised at zero yaw, where body and
+    world x-y axes coincide. At yaw psi the model is the same with the
+    horizontal position axes turned by psi, so the horizontal position
+    deviation and integrator are turned into the heading frame first; at
+    psi = 0 this is eq. (44) exactly.
 
     The input at step k uses the integrator of step k; the integrator then adds
-    ``dt e[k]`` (forward Euler, as designed). Anti-windup: while the previous
-    allocation saturated a rotor, an integrator does not grow further in the
-    direction it already points (conditional integration), and each is
-    clamped to the integral limit.
+    ``dt e[k]`` (forward Euler, as designed), with e from the setpoint or from
+    the reference model (see the module docstring), and the reference model
+    takes its own step. Anti-windup: while the previous allocation saturated a
+    rotor, an integrator does not grow further in the direction it already
+    points (conditional integration), and each is clamped to the integral limit.
     """
+    c = math.cos(x[L.PSI])
+    s_ = math.sin(x[L.PSI])
+    dx = x[L.X] - sp[L.SP_X]
+    dy = x[L.Y] - sp[L.SP_Y]
+    hx = c * dx + s_ * dy
+    hy = -s_ * dx + c * dy
+    ix = c * mem[0] + s_ * mem[1]
+    iy = -s_ * mem[0] + c * mem[1]
     for j in range(L.N_INPUT):
-        acc = gains[_U0 + j]
-        for c in range(N_INTEGRAL):
-            acc += gains[_KI + j * N_INTEGRAL + c] * mem[c]
         row = _KP + j * L.N_STATE
+        ki = _KI + j * N_INTEGRAL
+        acc = gains[_U0 + j] + gains[ki] * ix + gains[ki + 1] * iy + gains[ki + 2] * mem[2]
         for s in range(L.X):
-            dev = wrap_angle(x[s] - sp[L.SP_YAW]) if s == L.PSI else x[s]
-            acc -= gains[row + s] * dev
-        for c in range(3):
-            acc += gains[row + L.X + c] * _position_error(x, sp, c)
+            acc -= gains[row + s] * _deviation(x, sp, s)
+        acc -= gains[row + L.X] * hx + gains[row + L.Y] * hy
+        acc -= gains[row + L.Z] * (x[L.Z] - sp[L.SP_Z])
         u[j] = acc
+    use_model = gains[_MODE] == 0.0
     lim = gains[_ILIM]
-    for c in range(N_INTEGRAL):
-        e = _position_error(x, sp, c)
-        if saturated and mem[c] * e > 0.0:
+    for k in range(N_INTEGRAL):
+        if use_model:
+            e = mem[_M_MODEL + L.X + k] - x[L.X + k]
+        else:
+            e = sp[L.SP_X + k] - x[L.X + k]
+        if saturated and mem[k] * e > 0.0:
             continue
-        mem[c] = min(max(mem[c] + dt * e, -lim), lim)
+        mem[k] = min(max(mem[k] + dt * e, -lim), lim)
+    if use_model:
+        _step_reference_model(gains, sp, mem)
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+def _step_reference_model(gains, sp, mem):
+    """x_m <- A_d x_m - B_d K_p (x_m - x_hat), in place in ``mem``.
+
+    The model is the linear closed loop at zero yaw, so its x-y axes are the
+    world's and no heading turn applies.
+    """
+    model = mem[_M_MODEL:]
+    new = np.empty(L.N_STATE)
+    for r in range(L.N_STATE):
+        acc = 0.0
+        base = r * L.N_STATE
+        for s in range(L.N_STATE):
+            acc += gains[_MA + base + s] * model[s] - gains[_MBK + base + s] * _deviation(
+                model, sp, s
+            )
+        new[r] = acc
+    model[:] = new

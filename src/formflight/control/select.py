@@ -34,5 +34,13 @@ def design_controller(
         lqr = spec.lqr
         q = np.concatenate([lqr.q_integral, lqr.q_state])
         dt = dt_control if lqr.design == "discrete" else None
-        return design_lqr_integral(model, q, np.array(lqr.r), dt, lqr.integral_limit)
+        return design_lqr_integral(
+            model,
+            q,
+            np.array(lqr.r),
+            dt,
+            lqr.integral_limit,
+            integral_error=lqr.integral_error,
+            model_dt=dt_control,
+        )
     raise ScenarioError(f"controller: unknown controller {name!r} (choose from {CONTROLLERS})")

@@ -61,12 +61,13 @@ class LQRSpec(_Strict):
     """``[controller.lqr]``: weights of eq. (40) and the design options."""
 
     design: Literal["discrete", "continuous"] = "discrete"
-    q_integral: Annotated[list[NonNegative], Field(min_length=3, max_length=3)] = [0.01] * 3
+    integral_error: Literal["reference_model", "setpoint"] = "reference_model"
+    q_integral: Annotated[list[NonNegative], Field(min_length=3, max_length=3)] = [10.0] * 3
     q_state: Annotated[list[NonNegative], Field(min_length=12, max_length=12)] = [
-        10.0, 10.0, 10.0, 0.1, 0.1, 0.1, 1.0, 1.0, 1.0, 30.0, 30.0, 30.0,
+        10.0, 10.0, 10.0, 0.1, 0.1, 0.1, 100.0, 100.0, 1.0, 10.0, 10.0, 10.0,
     ]  # fmt: skip
-    r: Annotated[list[Positive], Field(min_length=4, max_length=4)] = [3.0, 100.0, 100.0, 100.0]
-    integral_limit: Positive = 5.0
+    r: Annotated[list[Positive], Field(min_length=4, max_length=4)] = [1.0, 300.0, 300.0, 300.0]
+    integral_limit: Positive = 20.0
 
 
 class ControllerSpec(_Strict):

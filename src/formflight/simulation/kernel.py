@@ -207,23 +207,25 @@ def _fly_drone(rhs, i, a, use_noise):
                 contact[i, C_TILT] = _tilt(x)
                 contact[i, C_REASON] = REASON_NONFINITE if not finite else REASON_ATTITUDE
                 break
-            x[:] = xn
-            if x[L.Z] < ground_z:
-                if up:
-                    speed = -world_vertical_speed(x)
-                    tilt = _tilt(x)
-                    ok = speed <= touchdown_limit and tilt <= max_landing_tilt
-                    st = LANDED if ok else CRASHED
-                    contact[i, C_TIME] = ts + dt_physics
-                    contact[i, C_SPEED] = speed
-                    contact[i, C_TILT] = tilt
-                    contact[i, C_REASON] = REASON_NONE if ok else REASON_IMPACT
+            if xn[L.Z] >= ground_z:
+                x[:] = xn
+                if not up and x[L.Z] > ground_z + AIRBORNE_HEIGHT:
+                    up = True
+            elif not up:
+                _stop_motion(x)  # resting on the ground: it holds the drone where it is
+            else:
+                x[:] = xn
+                speed = -world_vertical_speed(x)
+                tilt = _tilt(x)
+                ok = speed <= touchdown_limit and tilt <= max_landing_tilt
+                st = LANDED if ok else CRASHED
+                contact[i, C_TIME] = ts + dt_physics
+                contact[i, C_SPEED] = speed
+                contact[i, C_TILT] = tilt
+                contact[i, C_REASON] = REASON_NONE if ok else REASON_IMPACT
                 x[L.Z] = ground_z
                 _stop_motion(x)
-                if st != FLYING:
-                    break
-            elif not up and x[L.Z] > ground_z + AIRBORNE_HEIGHT:
-                up = True
+                break
     state[i, :] = x
     saturated[i] = sat
     status[i] = st

@@ -93,8 +93,9 @@ def run(
     sim = scenario.simulation
     n = scenario.n_drones
     rng = np.random.default_rng(scenario.seed)
-    plants = mismatched_plants(scenario, rng)
+    # The noise key first, so it does not depend on the number of drones.
     noise_key = np.uint64(rng.integers(0, 2**63 - 1))
+    plants = mismatched_plants(scenario, rng)
     design = design_controller(scenario.controller, scenario.model, sim.dt_control, controller)
     if planner is None:
         planner = WaypointPlanner(
@@ -106,7 +107,7 @@ def run(
     for i, d in enumerate(scenario.drones):
         state[i, L.POS] = d.initial_position
         state[i, L.PSI] = d.initial_yaw
-    memory = design.initial_memory(n)
+    memory = design.initial_memory(state)
     saturated = np.zeros(n, dtype=np.bool_)
     status = np.full(n, K.FLYING, dtype=np.int64)
     airborne = state[:, L.Z] > sim.ground_altitude + K.AIRBORNE_HEIGHT

@@ -1,0 +1,5 @@
+"""``python -m formflight`` is the ``formflight`` command."""
+
+from formflight.cli.main import main
+
+main()
