@@ -51,7 +51,8 @@ from formflight.dynamics.params import QuadParams
 N_INTEGRAL = 3
 INTEGRAL_ERRORS = ("reference_model", "setpoint")
 # Packed gain vector: u0 (4), Kp (4x12), Ki (4x3), integral limit (1), mode (1),
-# reference model A_d (12x12) and B_d K_p (12x12).
+# reference model A_d - B_d K_p (12x12) and the columns of B_d K_p that the
+# setpoint [x, y, z, yaw] enters through (12x4).
 _U0 = 0
 _KP = _U0 + L.N_INPUT
 _KI = _KP + L.N_INPUT * L.N_STATE
@@ -59,7 +60,8 @@ _ILIM = _KI + L.N_INPUT * N_INTEGRAL
 _MODE = _ILIM + 1
 _MA = _MODE + 1
 _MBK = _MA + L.N_STATE * L.N_STATE
-_N_GAINS = _MBK + L.N_STATE * L.N_STATE
+_N_GAINS = _MBK + L.N_STATE * L.N_SETPOINT
+_SETPOINT_STATES = (L.X, L.Y, L.Z, L.PSI)  # the state each setpoint entry sets
 # Memory: integrator (3), then the reference model state (12).
 _M_MODEL = N_INTEGRAL
 MEMORY_SIZE = N_INTEGRAL + L.N_STATE
@@ -130,7 +132,8 @@ class LQRIntegralGains:
     integral_error : {"reference_model", "setpoint"}
         What the integrator sums (see the module docstring).
     model_a, model_bk : ndarray (12, 12)
-        The reference model's ``A_d`` and ``B_d K_p`` at the controller period.
+        The reference model's ``A_d`` and ``B_d K_p`` at the controller period
+        (zero when no reference model is in use).
     """
 
     kp: np.ndarray
@@ -153,8 +156,8 @@ class LQRIntegralGains:
         g[_KI:_ILIM] = self.ki.ravel()
         g[_ILIM] = self.integral_limit
         g[_MODE] = INTEGRAL_ERRORS.index(self.integral_error)
-        g[_MA:_MBK] = self.model_a.ravel()
-        g[_MBK:] = self.model_bk.ravel()
+        g[_MA:_MBK] = (self.model_a - self.model_bk).ravel()
+        g[_MBK:] = self.model_bk[:, list(_SETPOINT_STATES)].ravel()
         return g
 
     def initial_memory(self, state: np.ndarray) -> np.ndarray:
@@ -303,17 +306,24 @@ def lqr_row(gains, x, sp, mem, saturated, dt, u):
 def _step_reference_model(gains, sp, mem):
     """x_m <- A_d x_m - B_d K_p (x_m - x_hat), in place in ``mem``.
 
-    The model is the linear closed loop at zero yaw, so its x-y axes are the
-    world's and no heading turn applies.
+    Packed as ``(A_d - B_d K_p) x_m + B_d K_p x_hat`` with the yaw setpoint
+    taken within half a turn of the model's yaw, which is the wrapped yaw
+    error. The model is the linear closed loop at zero yaw, so its x-y axes
+    are the world's and no heading turn applies.
     """
     model = mem[_M_MODEL:]
+    yaw = model[L.PSI]
+    target0 = sp[L.SP_X]
+    target1 = sp[L.SP_Y]
+    target2 = sp[L.SP_Z]
+    target3 = yaw - wrap_angle(yaw - sp[L.SP_YAW])
     new = np.empty(L.N_STATE)
     for r in range(L.N_STATE):
         acc = 0.0
-        base = r * L.N_STATE
+        base = _MA + r * L.N_STATE
         for s in range(L.N_STATE):
-            acc += gains[_MA + base + s] * model[s] - gains[_MBK + base + s] * _deviation(
-                model, sp, s
-            )
-        new[r] = acc
+            acc += gains[base + s] * model[s]
+        b = _MBK + r * L.N_SETPOINT
+        acc += gains[b] * target0 + gains[b + 1] * target1 + gains[b + 2] * target2
+        new[r] = acc + gains[b + 3] * target3
     model[:] = new

@@ -268,7 +268,29 @@ def _parallel_linear(a):
         _fly_linear(i, a, use_noise)
 
 
-_LOOPS = {NONLINEAR: _parallel_nonlinear, LINEAR: _parallel_linear}
+@nb.njit(cache=True, fastmath=FASTMATH)
+def _serial_nonlinear(a):
+    use_noise = _any_noise(a[21])
+    for i in range(a[0].shape[0]):
+        _fly_nonlinear(i, a, use_noise)
+
+
+@nb.njit(cache=True, fastmath=FASTMATH)
+def _serial_linear(a):
+    use_noise = _any_noise(a[21])
+    for i in range(a[0].shape[0]):
+        _fly_linear(i, a, use_noise)
+
+
+_LOOPS = {
+    (NONLINEAR, True): _parallel_nonlinear,
+    (LINEAR, True): _parallel_linear,
+    (NONLINEAR, False): _serial_nonlinear,
+    (LINEAR, False): _serial_linear,
+}
+# Below this many drone-steps a call, waking the worker threads costs more
+# than they save (their wake-up latency on a busy machine is 0.1-1 ms).
+PARALLEL_MIN_WORK = 10_000
 
 
 def advance(plant_kind: int, args: tuple) -> None:
@@ -293,4 +315,5 @@ def advance(plant_kind: int, args: tuple) -> None:
     plant is chosen here, outside the loops, so each loop is compiled for one
     plant.
     """
-    _LOOPS[plant_kind](args)
+    work = args[0].shape[0] * args[7] * args[9]
+    _LOOPS[plant_kind, work >= PARALLEL_MIN_WORK](args)
