@@ -45,8 +45,8 @@ class SimResult:
     setpoints : ndarray (T, N, 4)
         ``[x, y, z, yaw]`` setpoints in force [m, rad].
     inputs : ndarray (T, N, 4)
-        Applied ``[T, Mx, My, Mz]`` (after saturation and rotor health) held
-        from each sample to the next [N, N m].
+        Applied ``[T, Mx, My, Mz]`` (after saturation and rotor health) for
+        the control period that starts at each sample [N, N m].
     rotor_thrusts : ndarray (T, N, 4)
         Delivered rotor thrusts [N].
     drone_ids : tuple of str
