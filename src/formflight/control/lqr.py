@@ -51,17 +51,20 @@ from formflight.dynamics.params import QuadParams
 N_INTEGRAL = 3
 INTEGRAL_ERRORS = ("reference_model", "setpoint")
 # Packed gain vector: u0 (4), Kp (4x12), Ki (4x3), integral limit (1), mode (1),
-# reference model A_d - B_d K_p (12x12) and the columns of B_d K_p that the
-# setpoint [x, y, z, yaw] enters through (12x4).
+# then the reference model x_m <- [A_d - B_d K_p | B_d K_p S] [x_m; x, y, z, yaw]
+# (S picks the setpoint states) as a count and (row, column, value) triplets
+# of its entries that are not zero: the model's channels barely couple, so
+# about 50 of its 192 entries matter.
 _U0 = 0
 _KP = _U0 + L.N_INPUT
 _KI = _KP + L.N_INPUT * L.N_STATE
 _ILIM = _KI + L.N_INPUT * N_INTEGRAL
 _MODE = _ILIM + 1
-_MA = _MODE + 1
-_MBK = _MA + L.N_STATE * L.N_STATE
-_N_GAINS = _MBK + L.N_STATE * L.N_SETPOINT
+_NNZ = _MODE + 1
+_TRIPLETS = _NNZ + 1
 _SETPOINT_STATES = (L.X, L.Y, L.Z, L.PSI)  # the state each setpoint entry sets
+# Entries this much smaller than the largest are round-off of the Riccati solution.
+_MODEL_ZERO = 1e-12
 # Memory: integrator (3), then the reference model state (12).
 _M_MODEL = N_INTEGRAL
 MEMORY_SIZE = N_INTEGRAL + L.N_STATE
@@ -150,14 +153,18 @@ class LQRIntegralGains:
 
     def packed(self) -> np.ndarray:
         """The flat gain vector the compiled law reads."""
-        g = np.empty(_N_GAINS)
+        model = np.hstack([self.model_a - self.model_bk, self.model_bk[:, list(_SETPOINT_STATES)]])
+        rows, cols = np.nonzero(np.abs(model) > _MODEL_ZERO * max(np.abs(model).max(), 1e-300))
+        g = np.empty(_TRIPLETS + 3 * rows.size)
         g[_U0:_KP] = self.u0
         g[_KP:_KI] = self.kp.ravel()
         g[_KI:_ILIM] = self.ki.ravel()
         g[_ILIM] = self.integral_limit
         g[_MODE] = INTEGRAL_ERRORS.index(self.integral_error)
-        g[_MA:_MBK] = (self.model_a - self.model_bk).ravel()
-        g[_MBK:] = self.model_bk[:, list(_SETPOINT_STATES)].ravel()
+        g[_NNZ] = rows.size
+        g[_TRIPLETS + 0 :: 3] = rows
+        g[_TRIPLETS + 1 :: 3] = cols
+        g[_TRIPLETS + 2 :: 3] = model[rows, cols]
         return g
 
     def initial_memory(self, state: np.ndarray) -> np.ndarray:
@@ -312,18 +319,17 @@ def _step_reference_model(gains, sp, mem):
     are the world's and no heading turn applies.
     """
     model = mem[_M_MODEL:]
-    yaw = model[L.PSI]
-    target0 = sp[L.SP_X]
-    target1 = sp[L.SP_Y]
-    target2 = sp[L.SP_Z]
-    target3 = yaw - wrap_angle(yaw - sp[L.SP_YAW])
-    new = np.empty(L.N_STATE)
-    for r in range(L.N_STATE):
-        acc = 0.0
-        base = _MA + r * L.N_STATE
-        for s in range(L.N_STATE):
-            acc += gains[base + s] * model[s]
-        b = _MBK + r * L.N_SETPOINT
-        acc += gains[b] * target0 + gains[b + 1] * target1 + gains[b + 2] * target2
-        new[r] = acc + gains[b + 3] * target3
+    # Work row: the model state (12), the setpoint targets (4), the new state (12).
+    work = np.empty(2 * L.N_STATE + L.N_SETPOINT)
+    src = work[: L.N_STATE + L.N_SETPOINT]
+    new = work[L.N_STATE + L.N_SETPOINT :]
+    src[: L.N_STATE] = model
+    src[L.N_STATE + 0] = sp[L.SP_X]
+    src[L.N_STATE + 1] = sp[L.SP_Y]
+    src[L.N_STATE + 2] = sp[L.SP_Z]
+    src[L.N_STATE + 3] = model[L.PSI] - wrap_angle(model[L.PSI] - sp[L.SP_YAW])
+    new[:] = 0.0
+    for k in range(int(gains[_NNZ])):
+        t = _TRIPLETS + 3 * k
+        new[int(gains[t])] += gains[t + 2] * src[int(gains[t + 1])]
     model[:] = new

@@ -174,10 +174,11 @@ def _fly_drone(rhs, i, a, use_noise):
                     changed = True
             if changed:
                 apply_mixer_row(mixer, rotors, wrench)
-            # Classical RK4 with the wrench held; the stage loops are written
-            # out here because a separate stage function compiles ~4x slower.
+            # Classical RK4 with the wrench held. The stages are written out
+            # here: as a function of their own they measured about 3x slower.
             h = dt_physics
-            fill_trig(x, trig0)
+            if sub == 0:  # exact once a control period, carried by the series between
+                fill_trig(x, trig0)
             wind_force(wind, wind_mask, i, ts, force)
             rhs(p, x, trig0, wrench, force, k1)
             for s in range(L.N_STATE):
@@ -208,6 +209,8 @@ def _fly_drone(rhs, i, a, use_noise):
                 contact[i, C_REASON] = REASON_NONFINITE if not finite else REASON_ATTITUDE
                 break
             if xn[L.Z] >= ground_z:
+                _shifted_trig(trig0, x, xn, trig)
+                trig0[:] = trig
                 x[:] = xn
                 if not up and x[L.Z] > ground_z + AIRBORNE_HEIGHT:
                     up = True
