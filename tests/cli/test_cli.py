@@ -127,3 +127,22 @@ def test_divergence_is_one_line_and_writes_nothing(tmp_path: Path) -> None:
     out = tmp_path / "out"
     _bad(ff("run", str(path), "--out", str(out)), "drone a diverged at t =", "runaway attitude")
     assert not out.exists()
+
+
+def test_unknown_controller_and_scenario_names() -> None:
+    _bad(ff("run", "step-response", "--controller", "pid"), "unknown controller 'pid'")
+    _bad(ff("show", "nope"), "nope", "no such built-in scenario")
+
+
+def test_bench_json_shape() -> None:
+    res = ff("bench", "--json", "--sizes", "1,3", "--repeats", "1")
+    assert res.returncode == 0, res.stderr
+    payload = json.loads(res.stdout)
+    assert [r["n_drones"] for r in payload["results"]] == [1, 3]
+    for r in payload["results"]:
+        assert r["drone_steps_per_s"] > 0 and r["dt_s"] == 0.001
+    assert payload["compile_or_cache_load_s"] > 0
+
+
+def test_bench_rejects_bad_sizes() -> None:
+    _bad(ff("bench", "--sizes", "ten"), "--sizes")

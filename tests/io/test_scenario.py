@@ -148,3 +148,11 @@ def test_missing_file_and_unknown_name() -> None:
         load_scenario("nope.toml")
     with pytest.raises(ScenarioError, match="no such file or built-in scenario"):
         load_scenario("nope")
+
+
+def test_scenario_is_frozen() -> None:
+    sc = load_scenario("step-response")
+    with pytest.raises(ValueError):
+        sc.drones[0].initial_position[0] = 1.0
+    with pytest.raises(AttributeError):
+        sc.duration = 3.0  # type: ignore[misc]

@@ -10,6 +10,7 @@ from typing import Annotated, Any
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from formflight.errors import FormflightError
@@ -150,7 +151,7 @@ def bench_command(
         return
     table = Table(title=f"formflight bench ({threads} threads; first run {first:.2f} s)")
     for col in ("drones", "drone-steps/s", "dt [s]", "sim time [s]", "median wall [s]", "runs"):
-        table.add_column(col, justify="right")
+        table.add_column(escape(col), justify="right")
     for r in results:
         table.add_row(
             str(r.n_drones),
@@ -197,7 +198,7 @@ def _fmt(v: Any) -> str:
     if v is None:
         return "-"
     if isinstance(v, float):
-        return f"{v:.4g}"
+        return f"{v:.3g}"
     return str(v)
 
 
@@ -212,19 +213,19 @@ def _print_metrics(summary: dict[str, Any]) -> None:
     drones = summary["metrics"]["drones"]
     if not drones:
         return
-    keys = [
-        "status",
-        "settling_time_s",
-        "overshoot_pct",
-        "rms_error_m",
-        "final_error_m",
-        "distance_m",
-        "rotor_energy_j",
-    ]
+    columns = {
+        "status": "status",
+        "settling_time_s": "settle [s]",
+        "overshoot_pct": "over [%]",
+        "rms_error_m": "rms err [m]",
+        "final_error_m": "final err [m]",
+        "distance_m": "dist [m]",
+        "rotor_energy_j": "energy [J]",
+    }
     per = Table(title="per drone" + (" (first 20)" if len(drones) > 20 else ""))
     per.add_column("id")
-    for k in keys:
-        per.add_column(k, justify="right")
+    for title in columns.values():
+        per.add_column(escape(title), justify="right")
     for d in drones[:20]:
-        per.add_row(d["id"], *(_fmt(d[k]) for k in keys))
+        per.add_row(d["id"], *(_fmt(d[k]) for k in columns))
     out.print(per)

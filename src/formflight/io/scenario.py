@@ -277,9 +277,12 @@ def _resolve_drone(
         sps = np.array([[*pos, yaw0]])
     if not all(math.isfinite(v) for v in sps.ravel()):
         raise ScenarioError(f"{source}: {key}.waypoints: non-finite value")
+    initial = np.array(pos, dtype=float)
+    for arr in (initial, times, sps):
+        arr.flags.writeable = False  # the scenario is frozen, its arrays too
     return DroneSetup(
         id=d.id if d.id is not None else f"d{i}",
-        initial_position=np.array(pos, dtype=float),
+        initial_position=initial,
         initial_yaw=float(yaw0),
         waypoint_times=times,
         waypoint_setpoints=sps,
