@@ -143,7 +143,8 @@ def test_hover_is_an_equilibrium(params: QuadParams, plant: str) -> None:
     u = np.tile(hover_input(params), (n, 1))
     xdot = state_derivative(params, x, u, plant=plant)
     assert xdot.shape == (n, L.N_STATE)
-    np.testing.assert_array_equal(xdot, 0.0)
+    # Zero up to the rounding of g - (m g) (1/m): a few ulp of g.
+    np.testing.assert_allclose(xdot, 0.0, atol=8 * np.spacing(params.g))
 
 
 # 2. The analytic A, B equal central finite differences of the nonlinear model.

@@ -49,9 +49,13 @@ INPUT_NAMES = ("T", "Mx", "My", "Mz")
 SP_X, SP_Y, SP_Z, SP_YAW = 0, 1, 2, 3
 N_SETPOINT = 4
 
-# Packed parameter row (see dynamics.params.QuadParams.as_array).
+# Packed parameter row (see dynamics.params.QuadParams.as_array). The last
+# five are derived: reciprocals of mass and inertias (the compiled plant
+# multiplies; a division costs as much as the rest of a stage) and the
+# gyroscopic coefficient (k_wT / k_MT) J_mp of eq. (2).
 P_G, P_ARM, P_MASS, P_JX, P_JY, P_JZ, P_KMT, P_JMP, P_KWT, P_TMAX = range(10)
-N_PARAM = 10
+P_INV_MASS, P_INV_JX, P_INV_JY, P_INV_JZ, P_GYRO = range(10, 15)
+N_PARAM = 15
 
 
 def vel_body(state: np.ndarray) -> np.ndarray:

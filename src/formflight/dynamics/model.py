@@ -61,11 +61,11 @@ def nonlinear_trig_row(p, x, trig, u, f, out):
     ``simulation.kernel``); they must equal those of x's angles.
     """
     g = p[L.P_G]
-    m = p[L.P_MASS]
+    inv_m = p[L.P_INV_MASS]
     jx = p[L.P_JX]
     jy = p[L.P_JY]
     jz = p[L.P_JZ]
-    gyro = p[L.P_KWT] / p[L.P_KMT] * p[L.P_JMP]
+    gyro = p[L.P_GYRO]
     vx, vy, vz = x[L.VX], x[L.VY], x[L.VZ]
     wx, wy, wz = x[L.WX], x[L.WY], x[L.WZ]
     thrust, mx, my, mz = u[L.T], u[L.MX], u[L.MY], u[L.MZ]
@@ -83,20 +83,21 @@ def nonlinear_trig_row(p, x, trig, u, f, out):
     r20 = sth
     r21 = -cth * sph
     r22 = -cth * cph
-    fx, fy, fz = f[0] / m, f[1] / m, f[2] / m
+    fx, fy, fz = f[0] * inv_m, f[1] * inv_m, f[2] * inv_m
+    inv_cth = 1.0 / cth
 
     # Eq. (1).
     out[L.VX] = -vz * wy + vy * wz - g * sth + r00 * fx + r10 * fy + r20 * fz
     out[L.VY] = -vx * wz + vz * wx + g * cth * sph + r01 * fx + r11 * fy + r21 * fz
-    out[L.VZ] = -vy * wx + vx * wy + g * cth * cph - thrust / m + r02 * fx + r12 * fy + r22 * fz
+    out[L.VZ] = -vy * wx + vx * wy + g * cth * cph - thrust * inv_m + r02 * fx + r12 * fy + r22 * fz
     # Eq. (2), with the gyroscopic term (k_wT / k_MT) J_mp M_z w as printed.
-    out[L.WX] = (-wy * wz * (jz - jy) + mx - gyro * mz * wy) / jx
-    out[L.WY] = (-wx * wz * (jx - jz) + my - gyro * mz * wx) / jy
-    out[L.WZ] = mz / jz
+    out[L.WX] = (-wy * wz * (jz - jy) + mx - gyro * mz * wy) * p[L.P_INV_JX]
+    out[L.WY] = (-wx * wz * (jx - jz) + my - gyro * mz * wx) * p[L.P_INV_JY]
+    out[L.WZ] = mz * p[L.P_INV_JZ]
     # Eq. (6).
     out[L.THETA] = wy * cph - wz * sph
-    out[L.PHI] = wx + (wy * sph + wz * cph) * (sth / cth)
-    out[L.PSI] = (wy * sph + wz * cph) / cth
+    out[L.PHI] = wx + (wy * sph + wz * cph) * (sth * inv_cth)
+    out[L.PSI] = (wy * sph + wz * cph) * inv_cth
     # Eq. (5).
     out[L.X] = r00 * vx + r01 * vy + r02 * vz
     out[L.Y] = r10 * vx + r11 * vy + r12 * vz
@@ -111,13 +112,13 @@ def linear_row(p: np.ndarray, x: np.ndarray, u: np.ndarray, f: np.ndarray, out: 
     the world force through the hover rotation ``diag(1, 1, -1)``.
     """
     g = p[L.P_G]
-    m = p[L.P_MASS]
-    out[L.VX] = -g * x[L.THETA] + f[0] / m
-    out[L.VY] = g * x[L.PHI] + f[1] / m
-    out[L.VZ] = -(u[L.T] - m * g) / m - f[2] / m
-    out[L.WX] = u[L.MX] / p[L.P_JX]
-    out[L.WY] = u[L.MY] / p[L.P_JY]
-    out[L.WZ] = u[L.MZ] / p[L.P_JZ]
+    inv_m = p[L.P_INV_MASS]
+    out[L.VX] = -g * x[L.THETA] + f[0] * inv_m
+    out[L.VY] = g * x[L.PHI] + f[1] * inv_m
+    out[L.VZ] = -(u[L.T] - p[L.P_MASS] * g) * inv_m - f[2] * inv_m
+    out[L.WX] = u[L.MX] * p[L.P_INV_JX]
+    out[L.WY] = u[L.MY] * p[L.P_INV_JY]
+    out[L.WZ] = u[L.MZ] * p[L.P_INV_JZ]
     out[L.THETA] = x[L.WY]
     out[L.PHI] = x[L.WX]
     out[L.PSI] = x[L.WZ]

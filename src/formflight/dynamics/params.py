@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,13 +92,25 @@ class QuadParams:
         row[L.P_JMP] = self.j_mp
         row[L.P_KWT] = self.k_wt
         row[L.P_TMAX] = self.max_rotor_thrust
+        row[L.P_INV_MASS] = 1.0 / self.mass
+        row[L.P_INV_JX] = 1.0 / self.jx
+        row[L.P_INV_JY] = 1.0 / self.jy
+        row[L.P_INV_JZ] = 1.0 / self.jz
+        row[L.P_GYRO] = self.k_wt / self.k_mt * self.j_mp
         return row
 
 
-def pack(params: QuadParams | list[QuadParams] | tuple[QuadParams, ...], n: int) -> np.ndarray:
+def pack(params: QuadParams | Sequence[QuadParams], n: int) -> np.ndarray:
     """Parameter rows ``(n, N_PARAM)`` for n drones from one or n ``QuadParams``."""
     if isinstance(params, QuadParams):
         return np.tile(params.as_array(), (n, 1))
     if len(params) != n:
         raise ValueError(f"expected {n} parameter sets, got {len(params)}")
-    return np.stack([p.as_array() for p in params])
+    rows: dict[int, np.ndarray] = {}  # drones often share one parameter object
+    out = np.empty((n, L.N_PARAM))
+    for i, p in enumerate(params):
+        row = rows.get(id(p))
+        if row is None:
+            row = rows[id(p)] = p.as_array()
+        out[i] = row
+    return out

@@ -196,7 +196,7 @@ def _plant(base: QuadParams, *layers: VehicleSpec | None) -> QuadParams:
     for layer in layers:
         if layer is not None:
             changes.update(layer.model_dump(exclude_none=True))
-    return base.replace(**changes)
+    return base.replace(**changes) if changes else base
 
 
 def _resolve(spec: ScenarioSpec, text: str, source: str) -> Scenario:

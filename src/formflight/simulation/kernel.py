@@ -65,6 +65,7 @@ def wind_force(wind, mask, i, t, out):
 # Below this angle step [rad] the series of _rotate are exact to double precision
 # (the first omitted term, d^9/9!, is under 1e-17).
 _SERIES_MAX = 0.05
+_I6, _I12, _I20, _I30, _I42, _I56 = 1 / 6, 1 / 12, 1 / 20, 1 / 30, 1 / 42, 1 / 56
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline="always")
@@ -72,8 +73,8 @@ def _rotate(s0, c0, d):
     """sin and cos of (a + d) from those of a, by the angle-addition formulas."""
     if abs(d) < _SERIES_MAX:
         d2 = d * d
-        sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)))
-        cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)))
+        sd = d * (1.0 - d2 * _I6 * (1.0 - d2 * _I20 * (1.0 - d2 * _I42)))
+        cd = 1.0 - d2 * 0.5 * (1.0 - d2 * _I12 * (1.0 - d2 * _I30 * (1.0 - d2 * _I56)))
     else:
         sd = math.sin(d)
         cd = math.cos(d)
@@ -177,6 +178,7 @@ def _fly_drone(rhs, i, a, use_noise):
             # Classical RK4 with the wrench held. The stages are written out
             # here: as a function of their own they measured about 3x slower.
             h = dt_physics
+            h6 = h / 6.0
             if sub == 0:  # exact once a control period, carried by the series between
                 fill_trig(x, trig0)
             wind_force(wind, wind_mask, i, ts, force)
@@ -196,7 +198,7 @@ def _fly_drone(rhs, i, a, use_noise):
             wind_force(wind, wind_mask, i, ts + h, force)
             rhs(p, tmp, trig, wrench, force, k4)
             for s in range(L.N_STATE):
-                xn[s] = x[s] + h / 6.0 * (k1[s] + 2.0 * k2[s] + 2.0 * k3[s] + k4[s])
+                xn[s] = x[s] + h6 * (k1[s] + 2.0 * k2[s] + 2.0 * k3[s] + k4[s])
             finite = True
             for s in range(L.N_STATE):
                 if not math.isfinite(xn[s]):

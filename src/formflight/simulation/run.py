@@ -34,15 +34,21 @@ def mismatched_plants(scenario: Scenario, rng: np.random.Generator) -> tuple[Qua
     mass = rng.uniform(lo, hi, n)
     lo, hi = scenario.mismatch.inertia_scale
     inertia = rng.uniform(lo, hi, n)
-    return tuple(
-        d.plant.replace(
-            mass=d.plant.mass * mass[i],
-            jx=d.plant.jx * inertia[i],
-            jy=d.plant.jy * inertia[i],
-            jz=d.plant.jz * inertia[i],
+    plants = []
+    for i, d in enumerate(scenario.drones):
+        if mass[i] == 1.0 and inertia[i] == 1.0:
+            plants.append(d.plant)  # shared, unchanged: no copy for 10,000 identical drones
+            continue
+        p = d.plant
+        plants.append(
+            p.replace(
+                mass=p.mass * mass[i],
+                jx=p.jx * inertia[i],
+                jy=p.jy * inertia[i],
+                jz=p.jz * inertia[i],
+            )
         )
-        for i, d in enumerate(scenario.drones)
-    )
+    return tuple(plants)
 
 
 def _wind_tables(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
