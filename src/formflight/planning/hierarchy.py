@@ -1,0 +1,227 @@
+"""Hierarchical leader-follower formations with safe travel distance (Publication II).
+
+A formation is a tree: the leader at the root, sub-leaders below it, followers
+below them, any depth. Each follower holds an offset to its parent and is
+either *tightly coupled* (its target is its parent's measured position plus
+the offset) or *loosely coupled* (its parent's setpoint plus the offset).
+
+Every drone decides from its own inbox: its parent's broadcast position and
+setpoint. Messages are ideal and instantaneous, so a tick resolves the tree
+level by level, each level reading what the level above just published; the
+step is written over arrays of drones, one row per drone, so 10,000 drones
+cost no more interpreter time than 10.
+
+The safe travel distance rule is ours (the thesis names it, the papers do not
+define it here):
+
+1. **Travel speed.** A setpoint moves towards its target by at most
+   ``max_speed * dt`` per tick, so a waypoint step becomes a ramp.
+2. **Separation guard.** The moved setpoints are checked pairwise; where two
+   would come closer than ``safe_distance``, the drone lower in the tree
+   (deeper level, then later in the list) keeps its previous setpoint for this
+   tick, and if the pair still conflicts the other one waits too. Setpoints
+   that start at least ``safe_distance`` apart stay so for the whole run.
+3. **Start order.** A loosely coupled follower starts towards a new target
+   only after its parent has travelled ``safe_distance`` from where it stood
+   when the parent's own target last jumped (more than one travel step), or
+   once the parent has arrived. A tightly coupled follower gets this order by
+   trailing its parent's measured position.
+
+With tracking errors smaller than ``safe_distance`` minus the collision
+distance, the drones themselves stay apart; every run measures the minimum
+separation to show it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from formflight.dynamics import layout as L
+from formflight.planning.base import Inbox
+
+
+@dataclass(frozen=True)
+class FormationTree:
+    """A leader-follower tree.
+
+    Attributes
+    ----------
+    parent : ndarray (N,) of int
+        Index of each drone's parent, -1 for the leader.
+    offset : ndarray (N, 3)
+        Position of each drone relative to its parent [m; world]; the leader's
+        row is unused.
+    tight : ndarray (N,) of bool
+        True for tightly coupled (parent's measured position), False for
+        loosely coupled (parent's setpoint).
+    """
+
+    parent: np.ndarray
+    offset: np.ndarray
+    tight: np.ndarray
+
+    def __post_init__(self) -> None:
+        n = self.parent.shape[0]
+        roots = np.flatnonzero(self.parent < 0)
+        if roots.size != 1:
+            raise ValueError(f"a formation tree has exactly one leader, got {roots.size}")
+        if np.any(self.parent >= n) or np.any(self.parent == np.arange(n)):
+            raise ValueError("a parent index is out of range or a drone is its own parent")
+        if self.levels()[-1].size and sum(lv.size for lv in self.levels()) != n:
+            raise ValueError("the parent links contain a cycle")
+
+    @property
+    def n_drones(self) -> int:
+        """Number of drones N."""
+        return int(self.parent.shape[0])
+
+    def depth(self) -> np.ndarray:
+        """Level of every drone in the tree, ``(N,)``: 0 for the leader."""
+        depth = np.full(self.n_drones, -1)
+        for k, members in enumerate(self.levels()):
+            depth[members] = k
+        return depth
+
+    def levels(self) -> list[np.ndarray]:
+        """Drone indices per level, root first."""
+        out = [np.flatnonzero(self.parent < 0)]
+        seen = out[0].size
+        while seen < self.n_drones:
+            nxt = np.flatnonzero(np.isin(self.parent, out[-1]))
+            if nxt.size == 0:
+                break  # the rest is unreachable: a cycle
+            out.append(nxt)
+            seen += nxt.size
+        return out
+
+    def formation_offsets(self) -> np.ndarray:
+        """Each drone's position relative to the leader, offsets composed down the tree ``(N, 3)``."""
+        rel = np.zeros((self.n_drones, 3))
+        for members in self.levels()[1:]:
+            rel[members] = rel[self.parent[members]] + self.offset[members]
+        return rel
+
+
+def tree_from_ids(
+    ids: Sequence[str],
+    parents: Sequence[str | None],
+    offsets: Sequence[Sequence[float] | None],
+    coupling: Sequence[str],
+) -> FormationTree:
+    """Build a tree from drone ids, parent ids (None for the leader), offsets and couplings."""
+    index = {name: i for i, name in enumerate(ids)}
+    parent = np.array([-1 if p is None else index[p] for p in parents], dtype=np.int64)
+    offset = np.array([[0.0, 0.0, 0.0] if o is None else list(o) for o in offsets], dtype=float)
+    tight = np.array([c == "tight" for c in coupling], dtype=bool)
+    return FormationTree(parent, offset, tight)
+
+
+def conflicts(points: np.ndarray, distance: float) -> np.ndarray:
+    """Pairs ``(K, 2)`` of rows of ``points`` (N, 3) closer than ``distance``."""
+    if points.shape[0] < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    pairs = cKDTree(points).query_pairs(distance, output_type="ndarray")
+    return np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+
+
+class HierarchyPlanner:
+    """Setpoints for a leader-follower tree under the safe travel distance rule.
+
+    Parameters
+    ----------
+    tree : FormationTree
+    leader_planner : Planner-like
+        Gives the leader's target ``(N, 4)`` rows (only the leader's row is read),
+        for example a ``WaypointPlanner``.
+    initial_setpoints : ndarray (N, 4)
+        Setpoints at t = 0, ``[x, y, z, yaw]``; usually each drone's start.
+    dt : float
+        Planner period [s].
+    max_speed : float
+        Travel speed limit of a setpoint [m/s].
+    safe_distance : float
+        Least distance between any two setpoints [m].
+    """
+
+    def __init__(
+        self,
+        tree: FormationTree,
+        leader_planner: object,
+        initial_setpoints: np.ndarray,
+        dt: float,
+        max_speed: float,
+        safe_distance: float,
+    ) -> None:
+        self.tree = tree
+        self._leader = leader_planner
+        self._levels = tree.levels()
+        self._depth = tree.depth()
+        self._dt = dt
+        self.max_speed = max_speed
+        self.safe_distance = safe_distance
+        self._sp = np.array(initial_setpoints, dtype=float)
+        n = tree.n_drones
+        # Where each drone stood when its target last moved, and that target.
+        self._anchor = self._sp[:, :3].copy()
+        self._target = self._sp[:, :3].copy()
+        self._rank = np.lexsort((np.arange(n), self._depth))  # priority: level, then index
+        self._priority = np.empty(n, dtype=np.int64)
+        self._priority[self._rank] = np.arange(n)
+
+    def setpoints(self, inbox: Inbox) -> np.ndarray:
+        """One planner tick: targets down the tree, travel limit, separation guard."""
+        tree = self.tree
+        own_pos = L.pos(inbox.own_state)
+        leader_row = self._leader.setpoints(inbox)  # type: ignore[attr-defined]
+        prev = self._sp
+        new = prev.copy()
+        step = self.max_speed * self._dt
+        for k, members in enumerate(self._levels):
+            if k == 0:
+                target = leader_row[members, :3]
+                new[members, 3] = leader_row[members, 3]
+            else:
+                par = tree.parent[members]
+                # The parent's broadcast: its measured position, its setpoint just published.
+                source = np.where(tree.tight[members, None], own_pos[par], new[par, :3])
+                target = source + tree.offset[members]
+                new[members, 3] = new[par, 3]
+                target = self._hold_until_parent_moved(members, par, own_pos, target)
+            # A jump (a new waypoint upstream), not the smooth drift of a ramp.
+            moved = np.linalg.norm(target - self._target[members], axis=1) > step + 1e-9
+            self._anchor[members[moved]] = own_pos[members[moved]]
+            self._target[members] = target
+            delta = target - prev[members, :3]
+            dist = np.linalg.norm(delta, axis=1, keepdims=True)
+            scale = np.minimum(1.0, step / np.maximum(dist, 1e-12))
+            new[members, :3] = prev[members, :3] + delta * scale
+        self._sp = self._guard(prev, new)
+        return self._sp.copy()
+
+    def _hold_until_parent_moved(
+        self, members: np.ndarray, par: np.ndarray, own_pos: np.ndarray, target: np.ndarray
+    ) -> np.ndarray:
+        """Keep a follower's old target until its parent has travelled the safe distance."""
+        travelled = np.linalg.norm(own_pos[par] - self._anchor[par], axis=1)
+        parent_settled = np.linalg.norm(self._target[par] - own_pos[par], axis=1) < 1e-3
+        go = (travelled >= self.safe_distance) | parent_settled | self.tree.tight[members]
+        return np.where(go[:, None], target, self._target[members])
+
+    def _guard(self, prev: np.ndarray, new: np.ndarray) -> np.ndarray:
+        """Hold moves that would bring two setpoints closer than the safe distance."""
+        out = new.copy()
+        for _ in range(3):
+            pairs = conflicts(out[:, :3], self.safe_distance)
+            if pairs.size == 0:
+                return out
+            a, b = pairs[:, 0], pairs[:, 1]
+            lower = np.where(self._priority[a] > self._priority[b], a, b)
+            out[lower, :3] = prev[lower, :3]
+        # Still in conflict: every drone of a conflicting pair waits this tick.
+        pairs = conflicts(out[:, :3], self.safe_distance)
+        out[pairs.ravel(), :3] = prev[pairs.ravel(), :3]
+        return out
