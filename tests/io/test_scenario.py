@@ -156,3 +156,32 @@ def test_scenario_is_frozen() -> None:
         sc.drones[0].initial_position[0] = 1.0
     with pytest.raises(AttributeError):
         sc.duration = 3.0  # type: ignore[misc]
+
+
+CASES = """
+[cases.heavy.mismatch]
+mass_scale = [1.5, 1.5]
+
+[[cases.gusty.events]]
+type = "wind"
+start = 0.1
+end = 0.5
+force = [1.0, 0.0, 0.0]
+"""
+
+
+def test_cases_overlay_the_file() -> None:
+    text = scenario_text(DRONE) + CASES
+    nominal = parse_scenario(text)
+    assert nominal.case == "nominal" and nominal.cases == ("nominal", "heavy", "gusty")
+    assert nominal.mismatch.mass_scale == [1.0, 1.0] and nominal.winds == ()
+    assert parse_scenario(text, case="heavy").mismatch.mass_scale == [1.5, 1.5]
+    gusty = parse_scenario(text, case="gusty")
+    assert gusty.case == "gusty" and gusty.winds[0].force == (1.0, 0.0, 0.0)
+
+
+def test_a_bad_case_names_the_case() -> None:
+    msg = _error(scenario_text(DRONE) + CASES.replace("[1.5, 1.5]", "[1.5, -1.0]"))
+    assert msg.startswith("bad.toml: cases.heavy: mismatch.mass_scale[1]: ")
+    with pytest.raises(ScenarioError, match="no case 'nope'"):
+        parse_scenario(scenario_text(DRONE) + CASES, "bad.toml", case="nope")

@@ -12,7 +12,14 @@ from formflight.planning.hierarchy import HierarchyPlanner, conflicts, tree_from
 # Leader L, sub-leaders A and B, followers a1 (of A) and b1, b2 (of B); three levels.
 IDS = ["L", "A", "B", "a1", "b1", "b2"]
 PARENTS = [None, "L", "L", "A", "B", "B"]
-OFFSETS = [None, [-1.0, 1.0, 0.0], [-1.0, -1.0, 0.0], [-1.0, 0.5, 0.2], [-1.0, -0.5, 0.0], [0.0, -1.0, 0.0]]
+OFFSETS = [
+    None,
+    [-1.0, 1.0, 0.0],
+    [-1.0, -1.0, 0.0],
+    [-1.0, 0.5, 0.2],
+    [-1.0, -0.5, 0.0],
+    [0.0, -1.0, 0.0],
+]
 
 
 class Fixed:
@@ -43,7 +50,9 @@ def test_offsets_compose_through_three_levels() -> None:
     np.testing.assert_array_equal(_tree("tight").depth(), [0, 1, 1, 2, 2, 2])
 
 
-def _planner(coupling: str, start: np.ndarray, leader_goal: np.ndarray, **kw: float) -> HierarchyPlanner:
+def _planner(
+    coupling: str, start: np.ndarray, leader_goal: np.ndarray, **kw: float
+) -> HierarchyPlanner:
     sp0 = np.column_stack([start, np.zeros(len(IDS))])
     rows = sp0.copy()
     rows[0, :3] = leader_goal
@@ -73,7 +82,9 @@ def test_loose_coupling_is_parent_setpoint_plus_offset() -> None:
 
 def test_travel_speed_limits_each_setpoint_step() -> None:
     start = 5.0 + _tree("loose").formation_offsets()
-    planner = _planner("loose", start, leader_goal=[15.0, 5.0, 5.0], max_speed=2.0, safe_distance=0.5)
+    planner = _planner(
+        "loose", start, leader_goal=[15.0, 5.0, 5.0], max_speed=2.0, safe_distance=0.5
+    )
     prev = np.column_stack([start, np.zeros(len(IDS))])
     for k in range(40):
         sp = planner.setpoints(Inbox(0.05 * k, _states(prev[:, :3])))
@@ -87,7 +98,9 @@ def test_guard_keeps_setpoints_apart_while_the_tree_turns() -> None:
     tree = _tree("loose")
     start = 5.0 + tree.formation_offsets()
     safe = 0.8
-    planner = _planner("loose", start, leader_goal=[2.0, 5.0, 5.0], max_speed=1.5, safe_distance=safe)
+    planner = _planner(
+        "loose", start, leader_goal=[2.0, 5.0, 5.0], max_speed=1.5, safe_distance=safe
+    )
     sp = np.column_stack([start, np.zeros(len(IDS))])
     assert conflicts(start, safe).size == 0
     for k in range(200):
@@ -100,4 +113,6 @@ def test_a_cycle_or_two_leaders_is_rejected() -> None:
     with pytest.raises(ValueError, match="exactly one leader"):
         tree_from_ids(["a", "b"], [None, None], [None, None], ["tight", "tight"])
     with pytest.raises(ValueError, match="cycle|exactly one leader"):
-        tree_from_ids(["a", "b", "c"], [None, "c", "b"], [None, [1, 0, 0], [1, 0, 0]], ["tight"] * 3)
+        tree_from_ids(
+            ["a", "b", "c"], [None, "c", "b"], [None, [1, 0, 0], [1, 0, 0]], ["tight"] * 3
+        )

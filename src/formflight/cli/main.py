@@ -70,7 +70,8 @@ def validate(file: str) -> None:
     sc = load_scenario(file)
     out.print(
         f"{file}: ok: {sc.name!r}, {sc.n_drones} drone(s), {sc.duration:g} s, "
-        f"plant {sc.simulation.plant}, controller {sc.controller.type}",
+        f"plant {sc.simulation.plant}, controller {sc.controller.type}, "
+        f"cases {', '.join(sc.cases)}",
         markup=False,
         highlight=False,
     )
@@ -84,6 +85,7 @@ def run_command(
         Path | None, typer.Option("--out", help="Write result.nc and metrics.json here.")
     ] = None,
     seed: Annotated[int | None, typer.Option(help="Override the scenario's seed.", min=0)] = None,
+    case: Annotated[str | None, typer.Option(help="One of the file's [cases.NAME].")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Simulate a scenario and print its metrics."""
@@ -92,7 +94,7 @@ def run_command(
     from formflight.metrics import summarize
     from formflight.simulation import run
 
-    sc = load_scenario(scenario)
+    sc = load_scenario(scenario, case)
     if seed is not None:
         sc = sc.replace(seed=seed)
     if out_dir is not None and out_dir.exists() and not out_dir.is_dir():
@@ -101,6 +103,7 @@ def run_command(
     metrics = summarize(result).to_dict()
     summary = {
         "scenario": sc.name,
+        "case": sc.case,
         "controller": result.controller,
         "seed": sc.seed,
         "metrics": metrics,

@@ -64,6 +64,7 @@ def to_dataset(result: SimResult) -> xr.Dataset:
             "format": FORMAT,
             "format_version": FORMAT_VERSION,
             "scenario_name": result.scenario_name,
+            "case": result.case,
             "scenario_text": result.scenario_text,
             "controller": result.controller,
             "seed": result.seed,
@@ -137,4 +138,5 @@ def load(path: str | Path) -> SimResult:
         seed=int(ds.attrs["seed"]),
         settling_band=float(ds.attrs["settling_band"]),
         version=str(ds.attrs["formflight_version"]),
+        case=str(ds.attrs.get("case", "nominal")),
     )

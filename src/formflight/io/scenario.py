@@ -102,6 +102,8 @@ class Scenario:
     drones: tuple[DroneSetup, ...]
     rotor_failures: tuple[RotorFailure, ...]
     winds: tuple[Wind, ...]
+    case: str = "nominal"
+    cases: tuple[str, ...] = ("nominal",)
 
     @property
     def n_drones(self) -> int:
@@ -126,8 +128,11 @@ def builtin_text(name: str) -> str:
     return (resources.files("formflight") / "scenarios" / f"{name}.toml").read_text()
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario:
+def load_scenario(name_or_path: str | Path, case: str | None = None) -> Scenario:
     """Read a scenario from a file path or a built-in name and validate it.
+
+    ``case`` picks one of the file's ``[cases.NAME]`` overlays (default the
+    nominal scenario, the file without overlays).
 
     Raises
     ------
@@ -147,20 +152,58 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         raise ScenarioError(f"{source}: no such file")
     else:
         raise ScenarioError(f"{source}: no such file or built-in scenario")
-    return parse_scenario(text, source)
+    return parse_scenario(text, source, case)
 
 
-def parse_scenario(text: str, source: str = "<string>") -> Scenario:
-    """Validate scenario TOML text; ``source`` names it in error messages."""
+NOMINAL = "nominal"
+
+
+def parse_scenario(text: str, source: str = "<string>", case: str | None = None) -> Scenario:
+    """Validate scenario TOML text; ``source`` names it in error messages.
+
+    A file may hold variants as ``[cases.NAME]`` tables: each is laid over the
+    file (tables merge key by key, other values replace, and its ``events``
+    are added to the file's). Every case is validated; ``case`` picks the one
+    returned (default ``"nominal"``, the file as it is).
+    """
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{source}: TOML syntax error: {exc}") from None
-    try:
-        spec = ScenarioSpec.model_validate(raw)
-    except ValidationError as exc:
-        raise ScenarioError(_format_validation(source, exc)) from None
-    return _resolve(spec, text, source)
+    overlays = raw.pop("cases", {})
+    if not isinstance(overlays, dict) or not all(isinstance(v, dict) for v in overlays.values()):
+        raise ScenarioError(f"{source}: cases: must be tables, [cases.NAME]")
+    if NOMINAL in overlays:
+        raise ScenarioError(f"{source}: cases.{NOMINAL}: the nominal case is the file itself")
+    names = (NOMINAL, *overlays)
+    chosen = case or NOMINAL
+    if chosen not in names:
+        raise ScenarioError(
+            f"{source}: cases: no case {chosen!r} (the file has {', '.join(names)})"
+        )
+    specs = {}
+    for name in names:
+        merged = raw if name == NOMINAL else _overlay(raw, overlays[name])
+        try:
+            specs[name] = ScenarioSpec.model_validate(merged)
+        except ValidationError as exc:
+            where = source if name == NOMINAL else f"{source}: cases.{name}"
+            raise ScenarioError(_format_validation(where, exc)) from None
+    scenarios = {name: _resolve(spec, text, source) for name, spec in specs.items()}
+    return scenarios[chosen].replace(case=chosen, cases=names)
+
+
+def _overlay(base: dict, top: dict, path: str = "") -> dict:
+    """``base`` with ``top`` laid over it (see ``parse_scenario``)."""
+    out = dict(base)
+    for key, value in top.items():
+        if path == "" and key == "events":
+            out[key] = [*base.get(key, []), *value]
+        elif isinstance(value, dict) and isinstance(base.get(key), dict):
+            out[key] = _overlay(base[key], value, f"{path}.{key}")
+        else:
+            out[key] = value
+    return out
 
 
 def _format_validation(source: str, exc: ValidationError) -> str:

@@ -69,6 +69,8 @@ class SimResult:
         Relative band for settling time (0.02 is 2 %).
     version : str
         formflight version that made the result.
+    case : str
+        The scenario case run (``"nominal"`` unless a ``[cases.NAME]`` was picked).
     """
 
     time: np.ndarray
@@ -88,6 +90,7 @@ class SimResult:
     seed: int
     settling_band: float
     version: str
+    case: str = "nominal"
 
     @property
     def n_drones(self) -> int:

@@ -189,6 +189,7 @@ def run(
         seed=scenario.seed,
         settling_band=scenario.metrics.settling_band,
         version=__version__,
+        case=scenario.case,
     )
 
 
