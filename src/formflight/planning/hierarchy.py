@@ -99,7 +99,7 @@ class FormationTree:
         return out
 
     def formation_offsets(self) -> np.ndarray:
-        """Each drone's position relative to the leader, offsets composed down the tree ``(N, 3)``."""
+        """Position of each drone relative to the leader ``(N, 3)``, offsets composed."""
         rel = np.zeros((self.n_drones, 3))
         for members in self.levels()[1:]:
             rel[members] = rel[self.parent[members]] + self.offset[members]
