@@ -120,6 +120,8 @@ class DroneSpec(_Strict):
     """One drone (``[[drones.list]]``) or the defaults for all (``[drones.defaults]``)."""
 
     id: str | None = None
+    parent: str | None = None
+    offset: Vec3 | None = None
     initial_position: Vec3 | None = None
     initial_yaw: float | None = None
     waypoints: list[WaypointSpec] | None = None
@@ -139,6 +141,14 @@ class DronesSpec(_Strict):
 
     defaults: DroneSpec = DroneSpec()
     list: Annotated[list[DroneSpec], Field(min_length=1)]
+
+
+class FormationSpec(_Strict):
+    """``[formation]``: a leader-follower tree (drones name their ``parent`` and ``offset``)."""
+
+    coupling: Literal["tight", "loose"] = "tight"
+    safe_distance: Positive = 0.8
+    max_speed: Positive = 1.0
 
 
 class RotorFailureSpec(_Strict):
@@ -184,5 +194,6 @@ class ScenarioSpec(_Strict):
     sensor_noise: NoiseSpec = NoiseSpec()
     mismatch: MismatchSpec = MismatchSpec()
     metrics: MetricsSpec = MetricsSpec()
+    formation: FormationSpec | None = None
     drones: DronesSpec
     events: list[EventSpec] = []
