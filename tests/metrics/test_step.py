@@ -141,3 +141,21 @@ def test_swarm_input_matches_step_info_per_drone():
         assert got.settling_time_s[i] == pytest.approx(want["SettlingTime"], abs=1e-9)
         assert got.rise_time_s[i] == pytest.approx(want["RiseTime"], abs=1e-9)
         assert got.overshoot_pct[i] == pytest.approx(want["Overshoot"], rel=1e-9)
+
+
+def test_step_time_measures_a_ramped_setpoint_from_that_time() -> None:
+    # The setpoint ramps 0 -> 1 m over t in [1, 2]: its last change is a tiny
+    # increment, so only an explicit step time measures the whole move.
+    t = np.arange(0.0, 10.0, 0.01)
+    r = np.clip(t - 1.0, 0.0, 1.0)
+    p = np.where(t < 1.0, 0.0, 1.0 - np.exp(-(t - 1.0) / 0.5))
+    pos = np.zeros((t.size, 3))
+    sp = np.zeros((t.size, 3))
+    pos[:, 0], sp[:, 0] = p, r
+    m = step_metrics(t, pos, sp, band=0.02, step_time=1.0)
+    outside = np.flatnonzero(np.abs(p - 1.0) >= 0.02)
+    expected = t[outside[-1] + 1] - 1.0  # brute force over the samples
+    assert m.step_time_s == pytest.approx(1.0)
+    assert m.settling_time_s == pytest.approx(expected)
+    last_change = step_metrics(t, pos, sp, band=0.02)
+    assert last_change.step_time_s > 1.9  # the default sees only the end of the ramp

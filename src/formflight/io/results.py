@@ -65,6 +65,7 @@ def to_dataset(result: SimResult) -> xr.Dataset:
             "format_version": FORMAT_VERSION,
             "scenario_name": result.scenario_name,
             "case": result.case,
+            "step_time": np.nan if result.step_time is None else result.step_time,
             "scenario_text": result.scenario_text,
             "controller": result.controller,
             "seed": result.seed,
@@ -139,4 +140,10 @@ def load(path: str | Path) -> SimResult:
         settling_band=float(ds.attrs["settling_band"]),
         version=str(ds.attrs["formflight_version"]),
         case=str(ds.attrs.get("case", "nominal")),
+        step_time=_optional_float(ds.attrs.get("step_time", np.nan)),
     )
+
+
+def _optional_float(value: object) -> float | None:
+    v = float(value)  # type: ignore[arg-type]
+    return None if np.isnan(v) else v

@@ -22,6 +22,7 @@ from formflight.errors import ScenarioError
 from formflight.io.schema import (
     ControllerSpec,
     DroneSpec,
+    FormationSpec,
     MetricsSpec,
     MismatchSpec,
     NoiseSpec,
@@ -53,6 +54,10 @@ class DroneSetup:
         ``[x, y, z, yaw]`` held from each waypoint time on [m, rad].
     plant : QuadParams
         This drone's plant before any random mismatch.
+    parent : str or None
+        In a formation, the id of this drone's parent; None for the leader.
+    offset : ndarray (3,) or None
+        In a formation, this drone's position relative to its parent [m; world].
     """
 
     id: str
@@ -61,6 +66,8 @@ class DroneSetup:
     waypoint_times: np.ndarray
     waypoint_setpoints: np.ndarray
     plant: QuadParams
+    parent: str | None = None
+    offset: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -102,6 +109,7 @@ class Scenario:
     drones: tuple[DroneSetup, ...]
     rotor_failures: tuple[RotorFailure, ...]
     winds: tuple[Wind, ...]
+    formation: FormationSpec | None = None
     case: str = "nominal"
     cases: tuple[str, ...] = ("nominal",)
 
@@ -260,6 +268,7 @@ def _resolve(spec: ScenarioSpec, text: str, source: str) -> Scenario:
         dup = next(x for x in ids if ids.count(x) > 1)
         raise ScenarioError(f"{source}: drones.list: drone id {dup!r} is used twice")
 
+    _check_formation(source, spec, drones, index)
     failures: list[RotorFailure] = []
     winds: list[Wind] = []
     for k, ev in enumerate(spec.events):
@@ -295,7 +304,40 @@ def _resolve(spec: ScenarioSpec, text: str, source: str) -> Scenario:
         drones=tuple(drones),
         rotor_failures=tuple(failures),
         winds=tuple(winds),
+        formation=spec.formation,
     )
+
+
+def _check_formation(
+    source: str, spec: ScenarioSpec, drones: list[DroneSetup], index: dict[str, int]
+) -> None:
+    """A formation needs one leader, parents that exist, offsets, no cycles."""
+    from formflight.planning.hierarchy import tree_from_ids
+
+    for i, d in enumerate(drones):
+        key = f"{source}: drones.list[{i}]"
+        if spec.formation is None:
+            if d.parent is not None or d.offset is not None:
+                raise ScenarioError(f"{key}.parent: a parent or offset needs a [formation] table")
+            continue
+        if d.parent is None:
+            continue
+        if d.parent not in index:
+            raise ScenarioError(f"{key}.parent: no drone with id {d.parent!r}")
+        if d.offset is None:
+            raise ScenarioError(f"{key}.offset: missing (a follower needs its offset)")
+        if spec.drones.list[i].waypoints is not None:
+            raise ScenarioError(f"{key}.waypoints: a follower's setpoints come from its parent")
+    if spec.formation is not None:
+        try:
+            tree_from_ids(
+                [d.id for d in drones],
+                [d.parent for d in drones],
+                [d.offset for d in drones],
+                ["tight"] * len(drones),
+            )
+        except ValueError as exc:
+            raise ScenarioError(f"{source}: drones.list: {exc}") from None
 
 
 def _resolve_drone(
@@ -323,6 +365,8 @@ def _resolve_drone(
     initial = np.array(pos, dtype=float)
     for arr in (initial, times, sps):
         arr.flags.writeable = False  # the scenario is frozen, its arrays too
+    parent = d.parent if d.parent is not None else defaults.parent
+    offset = d.offset if d.offset is not None else defaults.offset
     return DroneSetup(
         id=d.id if d.id is not None else f"d{i}",
         initial_position=initial,
@@ -330,4 +374,6 @@ def _resolve_drone(
         waypoint_times=times,
         waypoint_setpoints=sps,
         plant=_plant(model, defaults.plant, d.plant),
+        parent=parent,
+        offset=None if offset is None else np.array(offset, dtype=float),
     )

@@ -70,11 +70,54 @@ class LQRSpec(_Strict):
     integral_limit: Positive = 20.0
 
 
+class SMCSpec(_Strict):
+    """``[controller.smc]``: gains of SMC-PD, eqs (46)-(61); the defaults are ours.
+
+    Attributes
+    ----------
+    kp, kd : float
+        PD gains of eq. (46) on the horizontal position error, as a desired
+        acceleration [(m/s^2)/m, (m/s^2)/(m/s)].
+    max_tilt : float
+        Tilt limit of the attitude reference [rad].
+    lead : bool
+        Whether the lead compensator of eq. (47) is in series with the PD.
+    lead_zero, lead_pole : float
+        Its zero and pole, ``G(s) = (s + z)/(s + p)``, ``0 < z < p`` [rad/s].
+    c : list of 4 float
+        Sliding surface slopes c_alpha of eq. (48), ``[T, Mx, My, Mz]`` [1/s].
+    k : list of 4 float
+        Reaching rates k_alpha, our scale on K_alpha of eq. (61)
+        [m/s^2, rad/s^2, rad/s^2, rad/s^2].
+    beta : list of 4 float
+        Boundary layer widths beta_alpha of eq. (50) [m/s, rad/s, rad/s, rad/s].
+    """
+
+    kp: Positive = 4.0
+    kd: Positive = 3.5
+    max_tilt: Annotated[float, Field(gt=0, lt=1.5707963)] = 0.35
+    lead: bool = True
+    lead_zero: Positive = 4.0
+    lead_pole: Positive = 8.0
+    c: Annotated[list[Positive], Field(min_length=4, max_length=4)] = [2.0, 10.0, 10.0, 5.0]
+    k: Annotated[list[Positive], Field(min_length=4, max_length=4)] = [8.0, 80.0, 80.0, 40.0]
+    beta: Annotated[list[Positive], Field(min_length=4, max_length=4)] = [0.5, 1.0, 1.0, 1.0]
+
+    @model_validator(mode="after")
+    def _lead_ordered(self) -> SMCSpec:
+        if self.lead_zero >= self.lead_pole:
+            raise ValueError(
+                f"lead_zero ({self.lead_zero}) must be below lead_pole ({self.lead_pole})"
+            )
+        return self
+
+
 class ControllerSpec(_Strict):
     """``[controller]``: which low-level controller, and its settings."""
 
-    type: Literal["lqr"] = "lqr"
+    type: Literal["lqr", "smc"] = "lqr"
     lqr: LQRSpec = LQRSpec()
+    smc: SMCSpec = SMCSpec()
 
 
 class NoiseSpec(_Strict):
@@ -106,6 +149,7 @@ class MetricsSpec(_Strict):
 
     settling_band: Annotated[float, Field(gt=0, lt=1)] = 0.02
     collision_distance: Positive | None = None
+    step_time: NonNegative | None = None
 
 
 class WaypointSpec(_Strict):

@@ -46,7 +46,11 @@ class StepMetrics:
 
 
 def step_metrics(
-    time: np.ndarray, position: np.ndarray, setpoint: np.ndarray, band: float = 0.02
+    time: np.ndarray,
+    position: np.ndarray,
+    setpoint: np.ndarray,
+    band: float = 0.02,
+    step_time: float | None = None,
 ) -> StepMetrics:
     r"""Settling time, rise time and overshoot of a response to its last setpoint step.
 
@@ -75,6 +79,11 @@ def step_metrics(
         Position setpoints in force at each sample [m].
     band : float
         Settling band relative to the step size (0.02 is 2 %).
+    step_time : float, optional
+        Measure every drone's step from the first sample at or after this time
+        [s] instead of from its last setpoint change: ``d = r_final - r[k-1]``.
+        For formations whose setpoints ramp or trail a parent, where the last
+        change is tiny.
 
     Returns
     -------
@@ -89,22 +98,29 @@ def step_metrics(
     single = p.ndim == 2
     if single:
         p, r = p[:, None, :], r[:, None, :]
-    fields = _step_arrays(t, p, r, band)
+    k_fixed = None if step_time is None else int(np.searchsorted(t, step_time - 1e-9))
+    if k_fixed is not None and not 0 <= k_fixed < t.size:
+        raise ValueError(f"step_time {step_time} is outside the samples")
+    fields = _step_arrays(t, p, r, band, k_fixed)
     if single:
         return StepMetrics(*(float(f[0]) for f in fields))
     return StepMetrics(*fields)
 
 
 def _step_arrays(
-    t: np.ndarray, p: np.ndarray, r: np.ndarray, band: float
+    t: np.ndarray, p: np.ndarray, r: np.ndarray, band: float, k_fixed: int | None = None
 ) -> tuple[np.ndarray, ...]:
     """The five StepMetrics fields as ``(N,)`` arrays for ``(T, N, 3)`` inputs."""
     n_t, n = p.shape[0], p.shape[1]
     cols = np.arange(n)
-    moved = np.linalg.norm(np.diff(r, axis=0), axis=-1) > SETPOINT_TOL  # (T-1, N)
-    has_change = moved.any(axis=0)
-    # Last True of each column: index k of the sample where the new setpoint is first in force.
-    k = np.where(has_change, n_t - 1 - np.argmax(moved[::-1], axis=0), 0)
+    if k_fixed is None:
+        moved = np.linalg.norm(np.diff(r, axis=0), axis=-1) > SETPOINT_TOL  # (T-1, N)
+        has_change = moved.any(axis=0)
+        # Last True of each column: the sample where the new setpoint is first in force.
+        k = np.where(has_change, n_t - 1 - np.argmax(moved[::-1], axis=0), 0)
+    else:
+        has_change = np.full(n, k_fixed > 0)
+        k = np.full(n, k_fixed)
     before = np.where(has_change[:, None], r[np.maximum(k - 1, 0), cols], p[0])
     final = r[-1]
     d = final - before

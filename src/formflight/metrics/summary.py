@@ -96,7 +96,9 @@ def summarize(result: SimResult, collision_distance: float | None = None) -> Met
     t = result.time
     pos = result.positions
     err = np.linalg.norm(pos - result.position_setpoints, axis=-1)  # (T, N)
-    step = step_metrics(t, pos, result.position_setpoints, result.settling_band)
+    step = step_metrics(
+        t, pos, result.position_setpoints, result.settling_band, step_time=result.step_time
+    )
     distance = energy.distance_travelled(pos)
     kinetic = energy.kinetic_energy(result.states, result.plant)
     rotor = energy.rotor_energy(t, result.rotor_thrusts, result.plant)

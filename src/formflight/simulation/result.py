@@ -71,6 +71,9 @@ class SimResult:
         formflight version that made the result.
     case : str
         The scenario case run (``"nominal"`` unless a ``[cases.NAME]`` was picked).
+    step_time : float or None
+        Time from which step metrics are measured (``[metrics] step_time``);
+        None for each drone's last setpoint change.
     """
 
     time: np.ndarray
@@ -91,6 +94,7 @@ class SimResult:
     settling_band: float
     version: str
     case: str = "nominal"
+    step_time: float | None = None
 
     @property
     def n_drones(self) -> int:

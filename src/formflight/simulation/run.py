@@ -20,6 +20,7 @@ from formflight.dynamics.params import QuadParams, pack
 from formflight.errors import DivergenceError
 from formflight.io.scenario import Scenario
 from formflight.planning.base import Inbox, Planner
+from formflight.planning.hierarchy import HierarchyPlanner, tree_from_ids
 from formflight.planning.waypoints import WaypointPlanner
 from formflight.simulation import kernel as K
 from formflight.simulation.result import Event, SimResult
@@ -49,6 +50,28 @@ def mismatched_plants(scenario: Scenario, rng: np.random.Generator) -> tuple[Qua
             )
         )
     return tuple(plants)
+
+
+def default_planner(scenario: Scenario) -> Planner:
+    """The scenario's high-level controller: its formation tree, else the waypoint lists."""
+    waypoints = WaypointPlanner(
+        [d.waypoint_times for d in scenario.drones],
+        [d.waypoint_setpoints for d in scenario.drones],
+    )
+    form = scenario.formation
+    if form is None:
+        return waypoints
+    drones = scenario.drones
+    tree = tree_from_ids(
+        [d.id for d in drones],
+        [d.parent for d in drones],
+        [d.offset for d in drones],
+        [form.coupling] * len(drones),
+    )
+    start = np.array([[*d.initial_position, d.initial_yaw] for d in drones])
+    return HierarchyPlanner(
+        tree, waypoints, start, scenario.simulation.dt_planner, form.max_speed, form.safe_distance
+    )
 
 
 def _wind_tables(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -104,10 +127,7 @@ def run(
     plants = mismatched_plants(scenario, rng)
     design = design_controller(scenario.controller, scenario.model, sim.dt_control, controller)
     if planner is None:
-        planner = WaypointPlanner(
-            [d.waypoint_times for d in scenario.drones],
-            [d.waypoint_setpoints for d in scenario.drones],
-        )
+        planner = default_planner(scenario)
 
     state = np.zeros((n, L.N_STATE))
     for i, d in enumerate(scenario.drones):
@@ -190,6 +210,7 @@ def run(
         settling_band=scenario.metrics.settling_band,
         version=__version__,
         case=scenario.case,
+        step_time=scenario.metrics.step_time,
     )
 
 

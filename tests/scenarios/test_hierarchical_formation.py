@@ -1,0 +1,43 @@
+"""The hierarchical-formation scenario: every case flies without a collision."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from formflight.io.scenario import load_scenario
+from formflight.metrics import summarize
+from formflight.planning.hierarchy import tree_from_ids
+from formflight.simulation import kernel as K
+from formflight.simulation import run
+
+
+def test_the_tree_is_leader_three_subleaders_six_followers_one_metre_apart() -> None:
+    sc = load_scenario("hierarchical-formation")
+    tree = tree_from_ids(
+        [d.id for d in sc.drones],
+        [d.parent for d in sc.drones],
+        [d.offset for d in sc.drones],
+        ["tight"] * sc.n_drones,
+    )
+    assert [lv.size for lv in tree.levels()] == [1, 3, 6]
+    rel = tree.formation_offsets()
+    d = np.linalg.norm(rel[:, None] - rel[None], axis=-1)[np.triu_indices(10, 1)]
+    assert d.min() == pytest.approx(1.0)
+    # The drones start on their slots.
+    start = np.array([dr.initial_position for dr in sc.drones])
+    np.testing.assert_allclose(start - start[0], rel)
+
+
+@pytest.mark.parametrize("case", ["nominal", "mismatch", "disturbance"])
+def test_every_case_flies_without_a_collision(case: str) -> None:
+    sc = load_scenario("hierarchical-formation", case)
+    result = run(sc)
+    m = summarize(result).swarm
+    assert m.collisions == 0
+    assert m.min_separation_m > m.collision_distance_m
+    assert np.all(result.status == K.FLYING)
+    assert m.max_final_error_m < 0.05
+    if case == "mismatch":
+        masses = [p.mass for p in result.plant]
+        assert 0.6 <= min(masses) and max(masses) <= 1.6
