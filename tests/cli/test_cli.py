@@ -146,3 +146,24 @@ def test_bench_json_shape() -> None:
 
 def test_bench_rejects_bad_sizes() -> None:
     _bad(ff("bench", "--sizes", "ten"), "--sizes")
+
+
+def test_compare_json_has_one_result_per_case_and_controller() -> None:
+    res = ff(
+        "compare", "hierarchical-formation", "--controllers", "lqr",
+        "--cases", "nominal,disturbance", "--json",
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    payload = json.loads(res.stdout)
+    assert [(r["case"], r["controller"]) for r in payload["results"]] == [
+        ("nominal", "lqr"),
+        ("disturbance", "lqr"),
+    ]
+    for r in payload["results"]:
+        swarm = r["metrics"]["swarm"]
+        assert swarm["collisions"] == 0 and swarm["settling_time_s"] > 0
+    assert payload["thesis_smc_over_lqr_settling"] == 0.56
+
+
+def test_compare_rejects_an_unknown_case() -> None:
+    _bad(ff("compare", "hierarchical-formation", "--cases", "windy"), "no case 'windy'")

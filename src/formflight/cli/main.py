@@ -21,7 +21,8 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-out = Console()
+# Tables are wide: give them 120 columns when the output is not a terminal.
+out = Console(width=None if sys.stdout.isatty() else 120)
 err = Console(stderr=True)
 
 
@@ -118,6 +119,60 @@ def run_command(
     _print_metrics(summary)
     if out_dir is not None:
         out.print(f"wrote {out_dir / 'result.nc'} and {out_dir / 'metrics.json'}", markup=False)
+
+
+@app.command("compare")
+def compare_command(
+    scenario: Annotated[str, typer.Argument(help="Built-in name or scenario file.")],
+    controllers: Annotated[str, typer.Option(help="Comma-separated controllers.")] = "lqr,smc",
+    cases: Annotated[str, typer.Option(help="Comma-separated cases.")] = "nominal",
+    processes: Annotated[int | None, typer.Option(help="Worker processes.", min=1)] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Compare controllers over a scenario's cases: settling, overshoot, separation, effort."""
+    from formflight.simulation.compare import THESIS_SMC_OVER_LQR, compare, settling_ratios
+
+    ctrl = [c.strip() for c in controllers.split(",") if c.strip()]
+    case_list = [c.strip() for c in cases.split(",") if c.strip()]
+    if not ctrl or not case_list:
+        raise FormflightError("--controllers and --cases: give at least one name each")
+    runs = compare(scenario, ctrl, case_list, processes)
+    ratios = settling_ratios(runs) if {"lqr", "smc"} <= set(ctrl) else {}
+    if as_json:
+        payload = {
+            "scenario": scenario,
+            "results": [
+                {"case": r.case, "controller": r.controller, "metrics": r.metrics} for r in runs
+            ],
+            "smc_over_lqr_settling": ratios,
+            "thesis_smc_over_lqr_settling": THESIS_SMC_OVER_LQR,
+        }
+        sys.stdout.write(json.dumps(payload) + "\n")
+        return
+    table = Table(title=f"{scenario}: controller comparison")
+    cols = {
+        "case": None,
+        "controller": None,
+        "swarm settle [s]": "settling_time_s",
+        "mean settle [s]": "mean_settling_time_s",
+        "max over [%]": "max_overshoot_pct",
+        "rms err [m]": "rms_error_m",
+        "min sep [m]": "min_separation_m",
+        "collisions": "collisions",
+        "effort [J]": "rotor_energy_j",
+    }
+    for title in cols:
+        table.add_column(escape(title), justify="right")
+    for r in runs:
+        swarm = r.metrics["swarm"]
+        table.add_row(r.case, r.controller, *(_fmt(swarm[k]) for k in list(cols.values())[2:]))
+    out.print(table)
+    for case, ratio in ratios.items():
+        out.print(
+            f"{case}: SMC/LQR swarm settling ratio {_fmt(ratio)} "
+            f"(thesis, nominal: {THESIS_SMC_OVER_LQR})",
+            markup=False,
+        )
 
 
 @app.command("bench")
