@@ -106,7 +106,8 @@ def main(controller: str) -> None:
     print(f"\nbest: settle {best[0]:.2f} s with scales {best[1]}")
     print(f"[controller.{controller}]")
     for key, value in spec.model_dump().items():
-        print(f"{key} = {value!r}".replace("'", '"').replace("True", "true").replace("False", "false"))
+        text = f"{key} = {value!r}".replace("'", '"')
+        print(text.replace("True", "true").replace("False", "false"))
 
 
 if __name__ == "__main__":
