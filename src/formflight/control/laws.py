@@ -5,8 +5,9 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from formflight.control.base import LQR, ControllerDesign
+from formflight.control.base import LQR, SMC, ControllerDesign
 from formflight.control.lqr import lqr_row
+from formflight.control.smc import smc_row
 from formflight.dynamics import layout as L
 
 
@@ -15,6 +16,8 @@ def control_row(kind, gains, x, sp, mem, saturated, dt, u):
     """Run the law of controller ``kind`` for one drone (see ``control.base``)."""
     if kind == LQR:
         lqr_row(gains, x, sp, mem, saturated, dt, u)
+    elif kind == SMC:
+        smc_row(gains, x, sp, mem, saturated, dt, u)
     else:
         u[:] = np.nan
 

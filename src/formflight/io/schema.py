@@ -93,15 +93,15 @@ class SMCSpec(_Strict):
         Boundary layer widths beta_alpha of eq. (50) [m/s, rad/s, rad/s, rad/s].
     """
 
-    kp: Positive = 4.0
-    kd: Positive = 3.5
+    kp: Positive = 12.0
+    kd: Positive = 8.0
     max_tilt: Annotated[float, Field(gt=0, lt=1.5707963)] = 0.35
     lead: bool = True
     lead_zero: Positive = 4.0
     lead_pole: Positive = 8.0
-    c: Annotated[list[Positive], Field(min_length=4, max_length=4)] = [2.0, 10.0, 10.0, 5.0]
+    c: Annotated[list[Positive], Field(min_length=4, max_length=4)] = [3.0, 10.0, 10.0, 5.0]
     k: Annotated[list[Positive], Field(min_length=4, max_length=4)] = [8.0, 80.0, 80.0, 40.0]
-    beta: Annotated[list[Positive], Field(min_length=4, max_length=4)] = [0.5, 1.0, 1.0, 1.0]
+    beta: Annotated[list[Positive], Field(min_length=4, max_length=4)] = [0.25, 1.0, 1.0, 1.0]
 
     @model_validator(mode="after")
     def _lead_ordered(self) -> SMCSpec:

@@ -109,7 +109,7 @@ class FormationTree:
 def tree_from_ids(
     ids: Sequence[str],
     parents: Sequence[str | None],
-    offsets: Sequence[Sequence[float] | None],
+    offsets: Sequence[Sequence[float] | np.ndarray | None],
     coupling: Sequence[str],
 ) -> FormationTree:
     """Build a tree from drone ids, parent ids (None for the leader), offsets and couplings."""
