@@ -34,7 +34,11 @@ def test_scenarios_lists_builtins_one_line_each() -> None:
     res = ff("scenarios")
     assert res.returncode == 0
     lines = res.stdout.strip().splitlines()
-    assert [ln.split()[0] for ln in lines] == ["hierarchical-formation", "step-response", "waypoints"]
+    assert [ln.split()[0] for ln in lines] == [
+        "hierarchical-formation",
+        "step-response",
+        "waypoints",
+    ]
 
 
 def test_show_prints_a_valid_scenario() -> None:
