@@ -7,7 +7,9 @@ final move after the leader's last step) such that
 - no drone overshoots by more than 2 % (settles without oscillation),
 - no collision, no crash, every drone settles,
 
-and the mismatch and disturbance cases also fly without a collision.
+and in the mismatch and disturbance cases too there is no collision and no
+crash and every drone ends within 0.25 m of its slot (it flies the mission;
+a steady offset under wind is allowed, and reported).
 
 Fairness: each controller gets the same budget, a 3 x 3 x 3 grid that scales
 three of its gains by 1/3, 1 and 3 around its defaults. Run:
@@ -27,6 +29,7 @@ import numpy as np
 
 from formflight.errors import DivergenceError
 from formflight.io.scenario import Scenario, load_scenario
+from formflight.io.schema import LQRSpec, SMCSpec
 from formflight.metrics import summarize
 from formflight.simulation import run
 
@@ -37,7 +40,7 @@ MAX_OVERSHOOT_PCT = 2.0
 # The three gains each controller tunes, as (field, how a scale applies).
 KNOBS = {
     "lqr": ("q_integral", "q_velocity", "q_position"),
-    "smc": ("kp", "kd", "switching_scale"),
+    "smc": ("kp", "kd", "k"),
 }
 
 
@@ -58,9 +61,13 @@ def _smc_variant(spec, knob: str, scale: float):
 
 
 def candidate(sc: Scenario, controller: str, scales: tuple[float, ...]) -> Scenario:
-    """The scenario with the controller's three knobs scaled."""
+    """The scenario with the controller's three knobs scaled from formflight's defaults.
+
+    The grid always starts from the schema defaults, not from gains already in
+    the scenario file, so a rerun does not give one controller a second round.
+    """
     ctrl = sc.controller
-    spec = getattr(ctrl, controller)
+    spec = {"lqr": LQRSpec, "smc": SMCSpec}[controller]()
     variant = _lqr_variant if controller == "lqr" else _smc_variant
     for knob, scale in zip(KNOBS[controller], scales, strict=True):
         spec = variant(spec, knob, scale)
@@ -84,6 +91,15 @@ def score(sc: Scenario) -> tuple[bool, float, float]:
     return ok, settle, m.max_overshoot_pct
 
 
+def _flies(sc: Scenario) -> bool:
+    """No collision, no crash, every drone within 0.25 m of its final setpoint."""
+    try:
+        m = summarize(run(sc)).swarm
+    except DivergenceError:
+        return False
+    return m.collisions == 0 and m.crashed == 0 and m.max_final_error_m < 0.25
+
+
 def main(controller: str) -> None:
     nominal = load_scenario(SCENARIO)
     others = [load_scenario(SCENARIO, c) for c in ("mismatch", "disturbance")]
@@ -91,8 +107,7 @@ def main(controller: str) -> None:
     for scales in itertools.product(SCALES, repeat=3):
         ok, settle, over = score(candidate(nominal, controller, scales))
         if ok:
-            ok = all(summarize(run(candidate(o, controller, scales))).swarm.collisions == 0
-                     for o in others)  # fmt: skip
+            ok = all(_flies(candidate(o, controller, scales)) for o in others)
         tag = "ok " if ok else "-- "
         print(f"{tag}{dict(zip(KNOBS[controller], scales, strict=True))}: "
               f"settle {settle:.2f} s, overshoot {over:.2f} %")  # fmt: skip

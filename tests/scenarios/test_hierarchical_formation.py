@@ -29,15 +29,25 @@ def test_the_tree_is_leader_three_subleaders_six_followers_one_metre_apart() -> 
     np.testing.assert_allclose(start - start[0], rel)
 
 
+@pytest.mark.parametrize("controller", ["lqr", "smc"])
 @pytest.mark.parametrize("case", ["nominal", "mismatch", "disturbance"])
-def test_every_case_flies_without_a_collision(case: str) -> None:
+def test_every_case_flies_without_a_collision(case: str, controller: str) -> None:
     sc = load_scenario("hierarchical-formation", case)
-    result = run(sc)
+    result = run(sc, controller=controller)
     m = summarize(result).swarm
     assert m.collisions == 0
     assert m.min_separation_m > m.collision_distance_m
     assert np.all(result.status == K.FLYING)
-    assert m.max_final_error_m < 0.05
     if case == "mismatch":
         masses = [p.mass for p in result.plant]
         assert 0.6 <= min(masses) and max(masses) <= 1.6
+    if controller == "smc" and case == "disturbance":
+        # No integral action: a steady wind F leaves the PD offset |F| / (m kp G(0)),
+        # with the lead's DC gain G(0) = z / p.
+        smc = sc.controller.smc
+        wind = np.hypot(0.6, 0.3)
+        expected = wind / (0.8 * smc.kp * smc.lead_zero / smc.lead_pole)
+        final = np.linalg.norm(result.positions[-1] - result.position_setpoints[-1], axis=1)
+        np.testing.assert_allclose(final, expected, rtol=0.05)
+    else:
+        assert m.max_final_error_m < 0.05

@@ -81,7 +81,9 @@ def validate(file: str) -> None:
 @app.command("run")
 def run_command(
     scenario: Annotated[str, typer.Argument(help="Built-in name or scenario file.")],
-    controller: Annotated[str | None, typer.Option(help="Override the controller (lqr).")] = None,
+    controller: Annotated[
+        str | None, typer.Option(help="Override the controller: lqr or smc.")
+    ] = None,
     out_dir: Annotated[
         Path | None, typer.Option("--out", help="Write result.nc and metrics.json here.")
     ] = None,
