@@ -7,7 +7,12 @@ import pytest
 
 from formflight.dynamics import layout as L
 from formflight.planning.base import Inbox
-from formflight.planning.hierarchy import HierarchyPlanner, conflicts, tree_from_ids
+from formflight.planning.hierarchy import (
+    HierarchyPlanner,
+    conflicts,
+    tree_from_formation,
+    tree_from_ids,
+)
 
 # Leader L, sub-leaders A and B, followers a1 (of A) and b1, b2 (of B); three levels.
 IDS = ["L", "A", "B", "a1", "b1", "b2"]
@@ -116,3 +121,12 @@ def test_a_cycle_or_two_leaders_is_rejected() -> None:
         tree_from_ids(
             ["a", "b", "c"], [None, "c", "b"], [None, [1, 0, 0], [1, 0, 0]], ["tight"] * 3
         )
+
+
+def test_a_formation_round_trips_through_its_tree() -> None:
+    tree = _tree("tight")
+    shape = tree.formation(IDS)
+    np.testing.assert_allclose(shape.slot("b2"), [-1.0, -2.0, 0.0])
+    again = tree_from_formation(shape, {c: p for c, p in zip(IDS, PARENTS, strict=True) if p})
+    np.testing.assert_allclose(again.offset[1:], tree.offset[1:])
+    np.testing.assert_array_equal(again.parent, tree.parent)

@@ -1,6 +1,22 @@
 """High-level control: planners that turn shared information into setpoints."""
 
 from formflight.planning.base import Inbox, Planner
+from formflight.planning.hierarchy import (
+    Formation,
+    FormationTree,
+    HierarchyPlanner,
+    tree_from_formation,
+    tree_from_ids,
+)
 from formflight.planning.waypoints import WaypointPlanner
 
-__all__ = ["Inbox", "Planner", "WaypointPlanner"]
+__all__ = [
+    "Formation",
+    "FormationTree",
+    "HierarchyPlanner",
+    "Inbox",
+    "Planner",
+    "WaypointPlanner",
+    "tree_from_formation",
+    "tree_from_ids",
+]

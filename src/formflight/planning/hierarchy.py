@@ -45,6 +45,26 @@ from formflight.planning.base import Inbox
 
 
 @dataclass(frozen=True)
+class Formation:
+    """A formation shape as data: named slots and their positions relative to the leader.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Slot names (drone ids in a scenario).
+    positions : ndarray (K, 3)
+        Slot positions relative to the leader's slot [m; world].
+    """
+
+    names: tuple[str, ...]
+    positions: np.ndarray
+
+    def slot(self, name: str) -> np.ndarray:
+        """Position of one slot ``(3,)`` [m]."""
+        return self.positions[self.names.index(name)]
+
+
+@dataclass(frozen=True)
 class FormationTree:
     """A leader-follower tree.
 
@@ -98,12 +118,33 @@ class FormationTree:
             seen += nxt.size
         return out
 
+    def formation(self, names: Sequence[str]) -> Formation:
+        """The shape this tree flies, with ``names`` for its slots."""
+        return Formation(tuple(names), self.formation_offsets())
+
     def formation_offsets(self) -> np.ndarray:
         """Position of each drone relative to the leader ``(N, 3)``, offsets composed."""
         rel = np.zeros((self.n_drones, 3))
         for members in self.levels()[1:]:
             rel[members] = rel[self.parent[members]] + self.offset[members]
         return rel
+
+
+def tree_from_formation(
+    formation: Formation, parents: dict[str, str], coupling: str = "tight"
+) -> FormationTree:
+    """A tree over a formation's slots: ``parents`` maps each follower slot to its parent's.
+
+    The offsets are the differences of slot positions, so the tree flies the shape.
+    """
+    names = list(formation.names)
+    pos = formation.positions
+    parent_names = [parents.get(n) for n in names]
+    offsets = [
+        None if p is None else pos[names.index(n)] - pos[names.index(p)]
+        for n, p in zip(names, parent_names, strict=True)
+    ]
+    return tree_from_ids(names, parent_names, offsets, [coupling] * len(names))
 
 
 def tree_from_ids(
