@@ -51,8 +51,7 @@ def compare(
         Worker processes; default one per core, up to the number of runs; 1 runs
         everything in this process.
     """
-    sc = load_scenario(source)  # validates the file and every case once, up front
-    for case in cases:
+    for case in cases:  # fail on a bad file or case name before any run starts
         load_scenario(source, case)
     jobs = [(case, ctrl) for case in cases for ctrl in controllers]
     workers = min(len(jobs), processes or os.cpu_count() or 1)
@@ -62,9 +61,7 @@ def compare(
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
         futures = [pool.submit(_run_one, source, case, ctrl) for case, ctrl in jobs]
-        runs = [f.result() for f in futures]
-    del sc
-    return runs
+        return [f.result() for f in futures]
 
 
 def settling_ratios(runs: list[Run], numerator: str = "smc", denominator: str = "lqr") -> dict:

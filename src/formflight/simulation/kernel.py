@@ -40,6 +40,8 @@ WIND_STEP, WIND_GUST = 0, 1
 # Contact record columns: time [s], speed [m/s], tilt [rad], reason code.
 C_TIME, C_SPEED, C_TILT, C_REASON = 0, 1, 2, 3
 N_CONTACT_COLS = 4
+# Positions in the argument tuple of ``advance`` that the dispatch reads.
+A_STATE, A_N_STEPS, A_SUBSTEPS, A_NOISE_STD = 0, 7, 9, 21
 # Height above the ground a drone must reach before a contact counts as a touchdown [m].
 AIRBORNE_HEIGHT = 0.05
 
@@ -261,29 +263,29 @@ def _fly_linear(i, a, use_noise):
 
 @nb.njit(parallel=True, cache=True, fastmath=FASTMATH)
 def _parallel_nonlinear(a):
-    use_noise = _any_noise(a[21])
-    for i in nb.prange(a[0].shape[0]):
+    use_noise = _any_noise(a[A_NOISE_STD])
+    for i in nb.prange(a[A_STATE].shape[0]):
         _fly_nonlinear(i, a, use_noise)
 
 
 @nb.njit(parallel=True, cache=True, fastmath=FASTMATH)
 def _parallel_linear(a):
-    use_noise = _any_noise(a[21])
-    for i in nb.prange(a[0].shape[0]):
+    use_noise = _any_noise(a[A_NOISE_STD])
+    for i in nb.prange(a[A_STATE].shape[0]):
         _fly_linear(i, a, use_noise)
 
 
 @nb.njit(cache=True, fastmath=FASTMATH)
 def _serial_nonlinear(a):
-    use_noise = _any_noise(a[21])
-    for i in range(a[0].shape[0]):
+    use_noise = _any_noise(a[A_NOISE_STD])
+    for i in range(a[A_STATE].shape[0]):
         _fly_nonlinear(i, a, use_noise)
 
 
 @nb.njit(cache=True, fastmath=FASTMATH)
 def _serial_linear(a):
-    use_noise = _any_noise(a[21])
-    for i in range(a[0].shape[0]):
+    use_noise = _any_noise(a[A_NOISE_STD])
+    for i in range(a[A_STATE].shape[0]):
         _fly_linear(i, a, use_noise)
 
 
@@ -320,5 +322,5 @@ def advance(plant_kind: int, args: tuple) -> None:
     plant is chosen here, outside the loops, so each loop is compiled for one
     plant.
     """
-    work = args[0].shape[0] * args[7] * args[9]
+    work = args[A_STATE].shape[0] * args[A_N_STEPS] * args[A_SUBSTEPS]
     _LOOPS[plant_kind, work >= PARALLEL_MIN_WORK](args)
