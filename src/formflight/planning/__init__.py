@@ -8,6 +8,7 @@ from formflight.planning.hierarchy import (
     tree_from_formation,
     tree_from_ids,
 )
+from formflight.planning.reconfigure import assign, fit_tps, match_tps
 from formflight.planning.waypoints import WaypointPlanner
 
 __all__ = [
@@ -17,6 +18,9 @@ __all__ = [
     "Inbox",
     "Planner",
     "WaypointPlanner",
+    "assign",
+    "fit_tps",
+    "match_tps",
     "tree_from_formation",
     "tree_from_ids",
 ]

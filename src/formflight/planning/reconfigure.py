@@ -1,0 +1,500 @@
+"""Reconfiguration after failures: which surviving drone flies to which slot.
+
+Publication V reconfigures a swarm after several drones fail by assigning the
+survivors to the slots of the new formation with a distance-optimal, a
+time-optimal and a thin plate spline (TPS) method; the thesis describes only
+the TPS energy, eq. (39). The publication's exact algorithm definitions are not
+known here, so this module implements the standard methods its names point to:
+
+``"distance"``
+    Least total Euclidean distance, solved exactly as a rectangular linear
+    assignment (``scipy.optimize.linear_sum_assignment``).
+``"time"``
+    Least maximum distance (every drone flies at the same speed, so the
+    longest leg sets the reconfiguration time): exact bottleneck assignment by
+    threshold search with a bipartite matching feasibility test, then the
+    least total distance among the assignments under that bottleneck.
+``"capt"``
+    Least sum of squared distances (Turpin, Michael, Kumar, IJRR 2014), with
+    :func:`capt_separation_ok` for their collision-free condition.
+``"tps"``
+    TPS point matching in the manner of TPS-RPM (Chui & Rangarajan, CVPR
+    2000, thesis ref. [34]), then one drone per slot.
+
+Symbols as in the thesis, eq. (39): ``v_i`` are the drones' positions (the
+model, initial formation), ``x_j`` the slots (the scene, desired formation),
+``f`` the warp and ``lam`` its regularisation weight :math:`\\lambda`.
+
+Choices that are ours, not the thesis's:
+
+* TPS kernel :math:`U(r) = r^2 \\log r` in 2D and :math:`U(r) = -r` in 3D. The
+  sign in 3D makes the kernel conditionally positive definite, so that
+  ``lam > 0`` penalises bending as in eq. (39); at ``lam = 0`` the sign is
+  irrelevant. ``lam`` multiplies :math:`w^T K w` (Chui & Rangarajan's
+  convention), which equals the integral of eq. (39) up to a constant factor.
+* No ridge is added: at ``lam = 0`` the interpolation system is solved as it
+  stands, and degenerate control points (repeated, or all on one line in 2D /
+  one plane in 3D) are rejected with an error instead.
+* In :func:`match_tps` all coordinates are first divided by one length scale
+  (the RMS distance of the slots from their centroid), so ``lam`` and the
+  temperatures are dimensionless. The regularisation is annealed,
+  ``lam_k = lam + lam_init * T_k / T_0``, so that the warp is nearly affine at
+  high temperature, as in TPS-RPM; it ends at ``lam``.
+* Soft correspondences come from log-domain Sinkhorn with marginals: each
+  drone 1, each slot 1, and one outlier row of mass ``m - n`` at zero cost
+  collecting the slots left empty. Drones have no outlier column: every
+  surviving drone must get a slot.
+* Annealing schedule: ``T_0`` the slots' largest variance (just below the
+  temperature at which all soft targets collapse onto the centroid), rate
+  0.9, two warp/correspondence alternations per temperature, down to
+  ``T_final = max((0.05 * smallest slot spacing)**2, 1e-4 * T_0)``; Sinkhorn
+  stops at row-sum error 1e-6 or 200 sweeps.
+* Drones flat in z (all z equal) are matched in 2D (x, y) by default, since a
+  3D spline cannot be fitted to coplanar control points.
+* The final assignment uses Euclidean (not squared) distances between the
+  warped drones ``f(v_i)`` and the slots.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import maximum_bipartite_matching
+from scipy.spatial.distance import cdist, pdist
+
+from formflight.errors import FormflightError
+
+Method = Literal["distance", "time", "capt", "tps"]
+
+__all__ = [
+    "AssignmentCosts",
+    "AssignmentError",
+    "TpsMatch",
+    "TpsWarp",
+    "apply_tps",
+    "assign",
+    "assignment_costs",
+    "capt_separation_ok",
+    "fit_tps",
+    "match_tps",
+]
+
+
+class AssignmentError(FormflightError, ValueError):
+    """Invalid input to an assignment or TPS function (also a ``ValueError``)."""
+
+
+@dataclass(frozen=True)
+class AssignmentCosts:
+    """Costs of one assignment.
+
+    Attributes
+    ----------
+    total_distance : float
+        Sum of the drones' straight-line distances to their slots [m].
+    max_distance : float
+        Longest single distance [m].
+    sum_squared : float
+        Sum of squared distances [m^2].
+    """
+
+    total_distance: float
+    max_distance: float
+    sum_squared: float
+
+
+@dataclass(frozen=True)
+class TpsWarp:
+    """A fitted thin plate spline :math:`f(p) = \\sum_i w_i U(|p - c_i|) + a_0 + A p`.
+
+    Attributes
+    ----------
+    centres : ndarray (k, d)
+        Control points :math:`c_i`, in the units of the fit.
+    weights : ndarray (k, d)
+        Kernel weights :math:`w_i`.
+    affine : ndarray (d + 1, d)
+        Affine part; row 0 is the offset :math:`a_0`, rows 1.. are :math:`A^T`.
+    """
+
+    centres: np.ndarray
+    weights: np.ndarray
+    affine: np.ndarray
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        """Warp ``points`` (q, d); see :func:`apply_tps`."""
+        return apply_tps(self, points)
+
+
+@dataclass(frozen=True)
+class TpsMatch:
+    """Result of :func:`match_tps`.
+
+    Attributes
+    ----------
+    assignment : ndarray (n,) of int
+        Slot index of each drone, all distinct.
+    warped : ndarray (n, d)
+        Warped drone positions :math:`f(v_i)` [m], in the matched dimensions.
+    correspondence : ndarray (n, m)
+        Final soft correspondence matrix; each row sums to 1.
+    dims : int
+        Dimensions used for the matching, 2 (x, y) or 3.
+    """
+
+    assignment: np.ndarray
+    warped: np.ndarray
+    correspondence: np.ndarray
+    dims: int
+
+
+def _check_sets(positions: np.ndarray, slots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    p = np.asarray(positions, dtype=float)
+    s = np.asarray(slots, dtype=float)
+    if p.ndim != 2 or s.ndim != 2 or p.shape[1] != s.shape[1]:
+        raise AssignmentError(
+            f"positions and slots must be (n, d) and (m, d) arrays, got {p.shape} and {s.shape}"
+        )
+    n, m = p.shape[0], s.shape[0]
+    if n == 0:
+        raise AssignmentError("positions must hold at least one drone")
+    if m < n:
+        raise AssignmentError(f"fewer slots than drones: m = {m} < n = {n}")
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(s))):
+        raise AssignmentError("positions and slots must be finite")
+    return p, s
+
+
+def _lsa(cost: np.ndarray) -> np.ndarray:
+    rows, cols = linear_sum_assignment(cost)
+    out = np.empty(cost.shape[0], dtype=int)
+    out[rows] = cols
+    return out
+
+
+def _bottleneck(dist: np.ndarray) -> np.ndarray:
+    values = np.unique(dist)
+    # The bottleneck is at least every drone's nearest slot.
+    lo = int(np.searchsorted(values, dist.min(axis=1).max()))
+    hi = values.size - 1
+
+    def feasible(threshold: float) -> bool:
+        match = maximum_bipartite_matching(csr_matrix(dist <= threshold), perm_type="column")
+        return bool(np.all(match >= 0))
+
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if feasible(values[mid]):
+            hi = mid
+        else:
+            lo = mid + 1
+    threshold = values[lo]
+    # Any assignment using a forbidden edge costs more than any allowed one (<= n * max).
+    big = dist.shape[0] * float(dist.max()) + 1.0
+    result = _lsa(np.where(dist <= threshold, dist, big))
+    if dist[np.arange(dist.shape[0]), result].max() > threshold:
+        raise FormflightError("bottleneck tie-break left the threshold; report this as a bug")
+    return result
+
+
+def assign(
+    positions: np.ndarray,
+    slots: np.ndarray,
+    method: Method = "distance",
+    lam: float = 0.0,
+) -> np.ndarray:
+    """Assign each drone to its own slot.
+
+    Parameters
+    ----------
+    positions : ndarray (n, d)
+        Drone positions [m], usually d = 3.
+    slots : ndarray (m, d)
+        Slot positions of the new formation [m], m >= n.
+    method : {"distance", "time", "capt", "tps"}
+        Least total distance, least maximum distance (ties broken by least
+        total distance), least sum of squared distances, or TPS matching
+        (:func:`match_tps`); see the module docstring.
+    lam : float
+        TPS regularisation :math:`\\lambda` of eq. (39), dimensionless; used by
+        ``"tps"`` only.
+
+    Returns
+    -------
+    ndarray (n,) of int
+        Slot index of each drone; no slot is used twice.
+
+    Raises
+    ------
+    AssignmentError
+        (a ``ValueError``) on mismatched shapes, m < n, non-finite input or an
+        unknown method.
+    """
+    p, s = _check_sets(positions, slots)
+    if method == "tps":
+        return match_tps(p, s, lam=lam).assignment
+    dist = cdist(p, s)
+    if method == "distance":
+        return _lsa(dist)
+    if method == "time":
+        return _bottleneck(dist)
+    if method == "capt":
+        return _lsa(dist**2)
+    raise AssignmentError(f"unknown assignment method {method!r}")
+
+
+def assignment_costs(
+    positions: np.ndarray, slots: np.ndarray, assignment: np.ndarray
+) -> AssignmentCosts:
+    """Total, maximum and squared distances of an assignment.
+
+    Parameters
+    ----------
+    positions : ndarray (n, d)
+        Drone positions [m].
+    slots : ndarray (m, d)
+        Slot positions [m].
+    assignment : ndarray (n,) of int
+        Slot index of each drone.
+
+    Returns
+    -------
+    AssignmentCosts
+    """
+    p, s = _check_sets(positions, slots)
+    a = np.asarray(assignment, dtype=int)
+    if a.shape != (p.shape[0],):
+        raise AssignmentError(f"assignment must have shape ({p.shape[0]},), got {a.shape}")
+    d = np.linalg.norm(s[a] - p, axis=1)
+    return AssignmentCosts(float(d.sum()), float(d.max()), float(np.sum(d**2)))
+
+
+def capt_separation_ok(
+    positions: np.ndarray, slots: np.ndarray, assignment: np.ndarray, radius: float
+) -> bool:
+    """Whether starts and assigned goals meet the CAPT separation condition.
+
+    Turpin, Michael and Kumar (IJRR 2014): with the least-sum-of-squares
+    assignment and synchronized straight-line flights, no two robots of radius
+    R collide if all starts, and all goals, are pairwise more than
+    :math:`2\\sqrt{2} R` apart.
+
+    Parameters
+    ----------
+    positions : ndarray (n, d)
+        Start positions [m].
+    slots : ndarray (m, d)
+        Slot positions [m]; only the assigned ones are checked.
+    assignment : ndarray (n,) of int
+        Slot index of each drone.
+    radius : float
+        Drone radius R [m].
+
+    Returns
+    -------
+    bool
+    """
+    p, s = _check_sets(positions, slots)
+    if radius < 0:
+        raise AssignmentError(f"radius must be non-negative, got {radius}")
+    goals = s[np.asarray(assignment, dtype=int)]
+    if p.shape[0] < 2:
+        return True
+    limit = 2.0 * np.sqrt(2.0) * radius
+    return bool(pdist(p).min() > limit and pdist(goals).min() > limit)
+
+
+def _kernel(r: np.ndarray, d: int) -> np.ndarray:
+    if d == 2:
+        safe = np.where(r > 0, r, 1.0)
+        return np.where(r > 0, r**2 * np.log(safe), 0.0)
+    return -r
+
+
+def fit_tps(source: np.ndarray, target: np.ndarray, lam: float = 0.0) -> TpsWarp:
+    """Fit the thin plate spline that minimises eq. (39).
+
+    Solves
+
+    .. math::
+        \\begin{bmatrix} K + \\lambda I & P \\\\ P^T & 0 \\end{bmatrix}
+        \\begin{bmatrix} w \\\\ a \\end{bmatrix}
+        = \\begin{bmatrix} y \\\\ 0 \\end{bmatrix},
+        \\quad K_{ij} = U(|c_i - c_j|),\\ P = [1, c]
+
+    with :math:`U(r) = r^2 \\log r` in 2D and :math:`U(r) = -r` in 3D. At
+    ``lam = 0`` the warp interpolates: ``f(source) == target``.
+
+    Parameters
+    ----------
+    source : ndarray (k, d)
+        Control points :math:`v_i`, d = 2 or 3 [m].
+    target : ndarray (k, d)
+        Their images :math:`x_i` [m].
+    lam : float
+        Regularisation :math:`\\lambda >= 0`, in the units of the kernel
+        values (m^2 in 2D, m in 3D, for coordinates in m).
+
+    Returns
+    -------
+    TpsWarp
+
+    Raises
+    ------
+    AssignmentError
+        On bad shapes, negative ``lam``, or control points that do not span
+        the affine space (fewer than d + 1, all collinear in 2D or coplanar in
+        3D), or repeated control points at ``lam = 0``.
+    """
+    c = np.asarray(source, dtype=float)
+    y = np.asarray(target, dtype=float)
+    if c.ndim != 2 or c.shape != y.shape or c.shape[1] not in (2, 3):
+        raise AssignmentError(
+            f"source and target must both be (k, 2) or (k, 3), got {c.shape} and {y.shape}"
+        )
+    if lam < 0:
+        raise AssignmentError(f"lam must be non-negative, got {lam}")
+    k, d = c.shape
+    P = np.hstack([np.ones((k, 1)), c])
+    if np.linalg.matrix_rank(P) < d + 1:
+        raise AssignmentError(
+            f"TPS control points must span {d}D (at least {d + 1} points, not all on one "
+            f"{'line' if d == 2 else 'plane'}); for a flat formation match in 2D"
+        )
+    if lam == 0 and k > 1 and pdist(c).min() == 0:
+        raise AssignmentError("repeated TPS control points cannot be interpolated at lam = 0")
+    K = _kernel(cdist(c, c), d) + lam * np.eye(k)
+    A = np.block([[K, P], [P.T, np.zeros((d + 1, d + 1))]])
+    rhs = np.vstack([y, np.zeros((d + 1, d))])
+    sol = np.linalg.solve(A, rhs)
+    return TpsWarp(centres=c, weights=sol[:k], affine=sol[k:])
+
+
+def apply_tps(warp: TpsWarp, points: np.ndarray) -> np.ndarray:
+    """Evaluate a fitted warp.
+
+    Parameters
+    ----------
+    warp : TpsWarp
+        From :func:`fit_tps`.
+    points : ndarray (q, d)
+        Points to warp, in the units of the fit [m].
+
+    Returns
+    -------
+    ndarray (q, d)
+        Warped points [m].
+    """
+    q = np.asarray(points, dtype=float)
+    d = warp.centres.shape[1]
+    if q.ndim != 2 or q.shape[1] != d:
+        raise AssignmentError(f"points must be (q, {d}), got {q.shape}")
+    U = _kernel(cdist(q, warp.centres), d)
+    return U @ warp.weights + warp.affine[0] + q @ warp.affine[1:]
+
+
+def _lse(a: np.ndarray, axis: int) -> np.ndarray:
+    # scipy.special.logsumexp costs ~0.1 ms a call in overhead; this is the hot loop.
+    top = a.max(axis=axis, keepdims=True)
+    return np.squeeze(top, axis=axis) + np.log(np.exp(a - top).sum(axis=axis))
+
+
+def _sinkhorn(
+    log_kernel: np.ndarray, log_rows: np.ndarray, g: np.ndarray, iters: int = 200
+) -> tuple[np.ndarray, np.ndarray]:
+    f = np.zeros(log_kernel.shape[0])
+    for it in range(iters):
+        f = log_rows - _lse(log_kernel + g[None, :], axis=1)
+        g = -_lse(log_kernel + f[:, None], axis=0)
+        if it % 10 == 9:
+            rows = np.exp(_lse(log_kernel + f[:, None] + g[None, :], axis=1))
+            if np.max(np.abs(rows - np.exp(log_rows))) < 1e-6:
+                break
+    return np.exp(log_kernel + f[:, None] + g[None, :]), g
+
+
+def match_tps(
+    positions: np.ndarray,
+    slots: np.ndarray,
+    lam: float = 0.0,
+    dims: int | None = None,
+    lam_init: float = 1.0,
+) -> TpsMatch:
+    """Match drones to slots with TPS-RPM-style annealing, then one drone per slot.
+
+    Alternates soft correspondences :math:`M_{ij} \\propto
+    \\exp(-|x_j - f(v_i)|^2 / T)` (Sinkhorn-normalised, outlier row for the
+    m - n empty slots) with fitting :math:`f` to the targets :math:`\\sum_j
+    M_{ij} x_j` by :func:`fit_tps`, lowering T; finally assigns by
+    ``linear_sum_assignment`` on the distances :math:`|f(v_i) - x_j|`.
+
+    Parameters
+    ----------
+    positions : ndarray (n, 2) or (n, 3)
+        Drone positions :math:`v_i` [m].
+    slots : ndarray (m, 2) or (m, 3)
+        Slot positions :math:`x_j` [m], m >= n.
+    lam : float
+        Final regularisation :math:`\\lambda` (dimensionless, after scaling by
+        the slots' RMS radius).
+    dims : {None, 2, 3}
+        Dimensions to match in. None: 2 (x, y) when all drones' z are equal,
+        else the array width.
+    lam_init : float
+        Extra regularisation at the starting temperature, annealed to 0.
+
+    Returns
+    -------
+    TpsMatch
+
+    Raises
+    ------
+    AssignmentError
+        As :func:`assign`, or when the drones do not span ``dims`` dimensions.
+    """
+    p, s = _check_sets(positions, slots)
+    width = p.shape[1]
+    if width not in (2, 3):
+        raise AssignmentError(f"TPS matching needs 2D or 3D points, got width {width}")
+    if dims is None:
+        dims = 2 if width == 2 or np.ptp(p[:, 2]) == 0 else 3
+    if dims not in (2, 3) or dims > width:
+        raise AssignmentError(f"dims must be 2 or 3 (at most the width {width}), got {dims}")
+    n, m = p.shape[0], s.shape[0]
+    centre = s[:, :dims].mean(axis=0)
+    scale = float(np.sqrt(np.mean(np.sum((s[:, :dims] - centre) ** 2, axis=1)))) or 1.0
+    v = (p[:, :dims] - centre) / scale
+    x = (s[:, :dims] - centre) / scale
+
+    spacing = pdist(x)
+    spacing = spacing[spacing > 0]
+    # Above T = 2 * (largest slot variance) the soft targets collapse onto the centroid
+    # and stay there, so annealing starts just below that.
+    t0 = max(float(np.linalg.eigvalsh(np.cov(x.T, bias=True)).max()), 1e-2)
+    t_final = max((0.05 * (spacing.min() if spacing.size else 1.0)) ** 2, 1e-4 * t0)
+    temps = t0 * 0.9 ** np.arange(int(np.ceil(np.log(t_final / t0) / np.log(0.9))) + 1)
+
+    log_rows = np.zeros(n + 1 if m > n else n)
+    if m > n:
+        log_rows[-1] = np.log(m - n)
+    g = np.zeros(m)
+    warped = v
+    corr = np.full((n, m), 1.0 / m)
+    for t in temps:
+        lam_t = lam + lam_init * t / t0
+        for _ in range(2):
+            log_kernel = -cdist(warped, x, "sqeuclidean") / t
+            if m > n:
+                log_kernel = np.vstack([log_kernel, np.zeros((1, m))])
+            full, g = _sinkhorn(log_kernel, log_rows, g)
+            corr = full[:n] / full[:n].sum(axis=1, keepdims=True)
+            warp = fit_tps(v, corr @ x, lam=lam_t)
+            warped = apply_tps(warp, v)
+    result = _lsa(cdist(warped, x))
+    return TpsMatch(
+        assignment=result, warped=warped * scale + centre, correspondence=corr, dims=dims
+    )
