@@ -63,7 +63,7 @@ from typing import Literal
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import maximum_bipartite_matching
+from scipy.sparse.csgraph import maximum_bipartite_matching, min_weight_full_bipartite_matching
 from scipy.spatial.distance import cdist, pdist
 
 from formflight.errors import FormflightError
@@ -176,27 +176,53 @@ def _lsa(cost: np.ndarray) -> np.ndarray:
     return out
 
 
+def _matches_all(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]) -> bool:
+    """Whether every drone can get its own slot using only the edges (rows, cols)."""
+    graph = csr_matrix((np.ones(rows.size, dtype=np.int8), (rows, cols)), shape=shape)
+    return bool(np.all(maximum_bipartite_matching(graph, perm_type="column") >= 0))
+
+
 def _bottleneck(dist: np.ndarray) -> np.ndarray:
-    values = np.unique(dist)
-    # The bottleneck is at least every drone's nearest slot.
-    lo = int(np.searchsorted(values, dist.min(axis=1).max()))
-    hi = values.size - 1
+    """Least maximum distance, then least total distance under it (exact).
 
-    def feasible(threshold: float) -> bool:
-        match = maximum_bipartite_matching(csr_matrix(dist <= threshold), perm_type="column")
-        return bool(np.all(match >= 0))
-
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if feasible(values[mid]):
-            hi = mid
+    The bottleneck is at least every drone's nearest slot distance (and every
+    slot's nearest drone when all slots must be used). From that bound the
+    threshold grows geometrically until a full matching exists; the edges
+    under it are kept as a sparse list, and a binary search over their
+    distinct lengths, each step a bipartite matching test on that list, finds
+    the exact bottleneck edge. The tie-break is a least total distance
+    matching on the sparse graph of the edges under the bottleneck.
+    """
+    n, m = dist.shape
+    lo = float(dist.min(axis=1).max())
+    if n == m:
+        lo = max(lo, float(dist.min(axis=0).max()))
+    top = float(dist.max())
+    prev, thr = lo, lo
+    while True:
+        rows, cols = np.nonzero(dist <= thr)
+        if _matches_all(rows, cols, dist.shape):
+            break
+        prev, thr = thr, min(top, thr + max(0.25 * thr, 1e-3 * top))
+    weights = dist[rows, cols]
+    # The bottleneck is one of the edge lengths in [prev, thr]; thr is feasible.
+    candidates = np.unique(weights[weights >= prev])
+    a, b = 0, candidates.size - 1
+    while a < b:
+        mid = (a + b) // 2
+        keep = weights <= candidates[mid]
+        if _matches_all(rows[keep], cols[keep], dist.shape):
+            b = mid
         else:
-            lo = mid + 1
-    threshold = values[lo]
-    # Any assignment using a forbidden edge costs more than any allowed one (<= n * max).
-    big = dist.shape[0] * float(dist.max()) + 1.0
-    result = _lsa(np.where(dist <= threshold, dist, big))
-    if dist[np.arange(dist.shape[0]), result].max() > threshold:
+            a = mid + 1
+    threshold = float(candidates[a])
+    keep = weights <= threshold
+    # +1 keeps zero distances as edges of the sparse graph; it adds n to every total.
+    graph = csr_matrix((weights[keep] + 1.0, (rows[keep], cols[keep])), shape=dist.shape)
+    row_ind, col_ind = min_weight_full_bipartite_matching(graph)
+    result = np.empty(n, dtype=int)
+    result[row_ind] = col_ind
+    if dist[np.arange(n), result].max() > threshold:
         raise FormflightError("bottleneck tie-break left the threshold; report this as a bug")
     return result
 
