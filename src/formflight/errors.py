@@ -18,3 +18,7 @@ class ResultFileError(FormflightError):
 
 class DivergenceError(FormflightError):
     """A simulated drone diverged (NaN, inf or runaway attitude) and the scenario asked to stop."""
+
+
+class InputFileError(FormflightError):
+    """An input file other than a scenario (a planning problem) is missing or invalid."""

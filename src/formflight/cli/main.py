@@ -177,6 +177,62 @@ def compare_command(
         )
 
 
+@app.command("reconfigure")
+def reconfigure_command(
+    problem: Annotated[Path, typer.Argument(help="Problem file: positions, slots, failed.")],
+    method: Annotated[str, typer.Option(help="distance, time, capt or tps.")] = "distance",
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Assign the surviving drones to the new formation's slots and report the moves."""
+    import time
+
+    import numpy as np
+
+    from formflight.dynamics.params import QuadParams
+    from formflight.io.problem import load_problem
+    from formflight.planning.reconfigure import METHODS, assign, capt_separation_ok
+    from formflight.planning.transitions import synchronized_min_separation
+
+    if method not in METHODS:
+        raise FormflightError(f"--method: {method!r} is not one of {', '.join(METHODS)}")
+    prob = load_problem(problem)
+    alive = prob.survivors
+    start = prob.positions[alive]
+    t0 = time.perf_counter()
+    slot = assign(start, prob.slots, method)  # type: ignore[arg-type]  # checked above
+    compute = time.perf_counter() - t0
+    goal = prob.slots[slot]
+    moves = np.linalg.norm(goal - start, axis=1)
+    separation = synchronized_min_separation(start, goal)
+    summary: dict[str, Any] = {
+        "method": method,
+        "assignment": [
+            {"drone": int(i), "slot": int(j), "target": goal[k].tolist()}
+            for k, (i, j) in enumerate(zip(alive, slot, strict=True))
+        ],
+        "total_distance_m": float(moves.sum()),
+        "max_distance_m": float(moves.max()),
+        "min_separation_m": None if np.isinf(separation) else separation,
+        "capt_condition_holds": capt_separation_ok(
+            start, prob.slots, slot, QuadParams().drone_radius
+        ),
+        "compute_time_s": compute,
+    }
+    if as_json:
+        sys.stdout.write(json.dumps(summary) + "\n")
+        return
+    table = Table(title=f"{problem}: {method} assignment")
+    for col in ("drone", "slot", "target [m]", "move [m]"):
+        table.add_column(escape(col), justify="right")
+    for k, row in enumerate(summary["assignment"][:30]):
+        target = ", ".join(f"{v:.2f}" for v in row["target"])
+        table.add_row(str(row["drone"]), str(row["slot"]), target, f"{moves[k]:.3f}")
+    out.print(table)
+    for key in ("total_distance_m", "max_distance_m", "min_separation_m", "compute_time_s"):
+        out.print(f"{key}: {_fmt(summary[key])}", markup=False)
+    out.print(f"capt_condition_holds: {summary['capt_condition_holds']}", markup=False)
+
+
 @app.command("bench")
 def bench_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,

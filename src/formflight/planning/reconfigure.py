@@ -69,6 +69,7 @@ from scipy.spatial.distance import cdist, pdist
 from formflight.errors import FormflightError
 
 Method = Literal["distance", "time", "capt", "tps"]
+METHODS: tuple[str, ...] = ("distance", "time", "capt", "tps")
 
 __all__ = [
     "AssignmentCosts",
