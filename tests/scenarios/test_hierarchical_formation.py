@@ -7,19 +7,14 @@ import pytest
 
 from formflight.io.scenario import load_scenario
 from formflight.metrics import summarize
-from formflight.planning.hierarchy import tree_from_ids
+from formflight.planning.hierarchy import tree_from_drones
 from formflight.simulation import kernel as K
 from formflight.simulation import run
 
 
 def test_the_tree_is_leader_three_subleaders_six_followers_one_metre_apart() -> None:
     sc = load_scenario("hierarchical-formation")
-    tree = tree_from_ids(
-        [d.id for d in sc.drones],
-        [d.parent for d in sc.drones],
-        [d.offset for d in sc.drones],
-        ["tight"] * sc.n_drones,
-    )
+    tree = tree_from_drones(sc.drones)
     assert [lv.size for lv in tree.levels()] == [1, 3, 6]
     rel = tree.formation_offsets()
     d = np.linalg.norm(rel[:, None] - rel[None], axis=-1)[np.triu_indices(10, 1)]

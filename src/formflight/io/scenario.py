@@ -312,7 +312,7 @@ def _check_formation(
     source: str, spec: ScenarioSpec, drones: list[DroneSetup], index: dict[str, int]
 ) -> None:
     """A formation needs one leader, parents that exist, offsets, no cycles."""
-    from formflight.planning.hierarchy import tree_from_ids
+    from formflight.planning.hierarchy import tree_from_drones
 
     for i, d in enumerate(drones):
         key = f"{source}: drones.list[{i}]"
@@ -330,12 +330,7 @@ def _check_formation(
             raise ScenarioError(f"{key}.waypoints: a follower's setpoints come from its parent")
     if spec.formation is not None:
         try:
-            tree_from_ids(
-                [d.id for d in drones],
-                [d.parent for d in drones],
-                [d.offset for d in drones],
-                ["tight"] * len(drones),
-            )
+            tree_from_drones(drones)
         except ValueError as exc:
             raise ScenarioError(f"{source}: drones.list: {exc}") from None
 

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -91,7 +92,7 @@ class FormationTree:
             raise ValueError(f"a formation tree has exactly one leader, got {roots.size}")
         if np.any(self.parent >= n) or np.any(self.parent == np.arange(n)):
             raise ValueError("a parent index is out of range or a drone is its own parent")
-        if self.levels()[-1].size and sum(lv.size for lv in self.levels()) != n:
+        if sum(lv.size for lv in self.levels()) != n:
             raise ValueError("the parent links contain a cycle")
 
     @property
@@ -147,6 +148,29 @@ def tree_from_formation(
     return tree_from_ids(names, parent_names, offsets, [coupling] * len(names))
 
 
+class _Member(Protocol):
+    """What a tree needs of a drone (a scenario's ``DroneSetup`` has it)."""
+
+    @property
+    def id(self) -> str: ...
+
+    @property
+    def parent(self) -> str | None: ...
+
+    @property
+    def offset(self) -> np.ndarray | None: ...
+
+
+def tree_from_drones(drones: Sequence[_Member], coupling: str = "tight") -> FormationTree:
+    """The tree of a scenario's drones: each names its parent and its offset."""
+    return tree_from_ids(
+        [d.id for d in drones],
+        [d.parent for d in drones],
+        [d.offset for d in drones],
+        [coupling] * len(drones),
+    )
+
+
 def tree_from_ids(
     ids: Sequence[str],
     parents: Sequence[str | None],
@@ -200,7 +224,6 @@ class HierarchyPlanner:
         self.tree = tree
         self._leader = leader_planner
         self._levels = tree.levels()
-        self._depth = tree.depth()
         self._dt = dt
         self.max_speed = max_speed
         self.safe_distance = safe_distance
@@ -209,9 +232,9 @@ class HierarchyPlanner:
         # Where each drone stood when its target last moved, and that target.
         self._anchor = self._sp[:, :3].copy()
         self._target = self._sp[:, :3].copy()
-        self._rank = np.lexsort((np.arange(n), self._depth))  # priority: level, then index
+        rank = np.lexsort((np.arange(n), tree.depth()))  # priority: level, then index
         self._priority = np.empty(n, dtype=np.int64)
-        self._priority[self._rank] = np.arange(n)
+        self._priority[rank] = np.arange(n)
 
     def setpoints(self, inbox: Inbox) -> np.ndarray:
         """One planner tick: targets down the tree, travel limit, separation guard."""

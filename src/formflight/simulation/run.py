@@ -20,7 +20,7 @@ from formflight.dynamics.params import QuadParams, pack
 from formflight.errors import DivergenceError
 from formflight.io.scenario import Scenario
 from formflight.planning.base import Inbox, Planner
-from formflight.planning.hierarchy import HierarchyPlanner, tree_from_ids
+from formflight.planning.hierarchy import HierarchyPlanner, tree_from_drones
 from formflight.planning.waypoints import WaypointPlanner
 from formflight.simulation import kernel as K
 from formflight.simulation.result import Event, SimResult
@@ -61,14 +61,8 @@ def default_planner(scenario: Scenario) -> Planner:
     form = scenario.formation
     if form is None:
         return waypoints
-    drones = scenario.drones
-    tree = tree_from_ids(
-        [d.id for d in drones],
-        [d.parent for d in drones],
-        [d.offset for d in drones],
-        [form.coupling] * len(drones),
-    )
-    start = np.array([[*d.initial_position, d.initial_yaw] for d in drones])
+    tree = tree_from_drones(scenario.drones, form.coupling)
+    start = np.array([[*d.initial_position, d.initial_yaw] for d in scenario.drones])
     return HierarchyPlanner(
         tree, waypoints, start, scenario.simulation.dt_planner, form.max_speed, form.safe_distance
     )
@@ -108,9 +102,10 @@ def run(
     ----------
     scenario : Scenario
     controller : str, optional
-        Override the scenario's controller type (``"lqr"``).
+        Override the scenario's controller type (``"lqr"`` or ``"smc"``).
     planner : Planner, optional
-        The high-level controller; default the drones' waypoint schedules.
+        The high-level controller; default the scenario's formation tree if it
+        has one, else the drones' waypoint lists.
     progress : callable(t, duration), optional
         Called after every planner period with the simulated time [s].
 
