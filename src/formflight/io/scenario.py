@@ -22,6 +22,7 @@ from formflight.errors import ScenarioError
 from formflight.io.schema import (
     ControllerSpec,
     DroneSpec,
+    FailureDetectionSpec,
     FormationSpec,
     MetricsSpec,
     MismatchSpec,
@@ -110,6 +111,7 @@ class Scenario:
     rotor_failures: tuple[RotorFailure, ...]
     winds: tuple[Wind, ...]
     formation: FormationSpec | None = None
+    failure_detection: FailureDetectionSpec | None = None
     case: str = "nominal"
     cases: tuple[str, ...] = ("nominal",)
 
@@ -305,6 +307,7 @@ def _resolve(spec: ScenarioSpec, text: str, source: str) -> Scenario:
         rotor_failures=tuple(failures),
         winds=tuple(winds),
         formation=spec.formation,
+        failure_detection=spec.failure_detection,
     )
 
 
@@ -328,6 +331,8 @@ def _check_formation(
             raise ScenarioError(f"{key}.offset: missing (a follower needs its offset)")
         if spec.drones.list[i].waypoints is not None:
             raise ScenarioError(f"{key}.waypoints: a follower's setpoints come from its parent")
+    if spec.failure_detection is not None and spec.formation is None:
+        raise ScenarioError(f"{source}: failure_detection: needs a [formation] table to reform")
     if spec.formation is not None:
         try:
             tree_from_drones(drones)

@@ -195,6 +195,18 @@ class FormationSpec(_Strict):
     max_speed: Positive = 1.0
 
 
+class FailureDetectionSpec(_Strict):
+    """``[failure_detection]``: detect engine failures and reform (``docs/failures.md``).
+
+    The thresholds and the latency are ours; see ``planning.detection``.
+    """
+
+    tilt: Annotated[float, Field(gt=0, lt=1.5707963)] = 0.6
+    altitude_drop: Positive = 0.3
+    descent_speed: Positive = 0.5
+    latency: NonNegative = 0.2
+
+
 class RotorFailureSpec(_Strict):
     """``[[events]] type = "rotor_failure"``: an engine stops for good."""
 
@@ -239,5 +251,6 @@ class ScenarioSpec(_Strict):
     mismatch: MismatchSpec = MismatchSpec()
     metrics: MetricsSpec = MetricsSpec()
     formation: FormationSpec | None = None
+    failure_detection: FailureDetectionSpec | None = None
     drones: DronesSpec
     events: list[EventSpec] = []

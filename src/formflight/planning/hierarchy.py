@@ -30,6 +30,19 @@ define it here):
 With tracking errors smaller than ``safe_distance`` minus the collision
 distance, the drones themselves stay apart; every run measures the minimum
 separation to show it.
+
+After an engine failure (Publication IV, ``planning.recovery``) the failed
+drone is *detached* from the tree (parent ``DETACHED``) and the tree is rewired
+with ``HierarchyPlanner.rewire``. Two rules of ours then apply:
+
+4. **Falling drone.** A detached drone's measured position is an obstacle: the
+   vertical cylinder of radius ``safe_distance`` around it, from the ground up
+   to ``safe_distance`` above it. A setpoint move that would enter it is held,
+   and a setpoint already inside moves horizontally straight out of it by one
+   travel step per tick, so no drone waits or passes below a falling one.
+5. **Slot moves.** While a drone travels to a new slot its children aim at
+   that slot (its target), not at its measured position, so they keep their
+   own slots instead of being dragged along the transfer.
 """
 
 from __future__ import annotations
@@ -43,6 +56,9 @@ from scipy.spatial import cKDTree
 
 from formflight.dynamics import layout as L
 from formflight.planning.base import Inbox
+
+# Parent index of a drone that is out of the formation (failed).
+DETACHED = -2
 
 
 @dataclass(frozen=True)
@@ -72,7 +88,8 @@ class FormationTree:
     Attributes
     ----------
     parent : ndarray (N,) of int
-        Index of each drone's parent, -1 for the leader.
+        Index of each drone's parent, -1 for the leader, ``DETACHED`` (-2) for
+        a drone out of the formation (failed).
     offset : ndarray (N, 3)
         Position of each drone relative to its parent [m; world]; the leader's
         row is unused.
@@ -87,12 +104,15 @@ class FormationTree:
 
     def __post_init__(self) -> None:
         n = self.parent.shape[0]
-        roots = np.flatnonzero(self.parent < 0)
+        roots = np.flatnonzero(self.parent == -1)
         if roots.size != 1:
             raise ValueError(f"a formation tree has exactly one leader, got {roots.size}")
-        if np.any(self.parent >= n) or np.any(self.parent == np.arange(n)):
+        bad = (self.parent >= n) | (self.parent < DETACHED) | (self.parent == np.arange(n))
+        if np.any(bad):
             raise ValueError("a parent index is out of range or a drone is its own parent")
-        if sum(lv.size for lv in self.levels()) != n:
+        if np.any(np.isin(self.parent, np.flatnonzero(self.parent == DETACHED))):
+            raise ValueError("a detached (failed) drone still has children")
+        if sum(lv.size for lv in self.levels()) != np.count_nonzero(self.active):
             raise ValueError("the parent links contain a cycle")
 
     @property
@@ -100,18 +120,28 @@ class FormationTree:
         """Number of drones N."""
         return int(self.parent.shape[0])
 
+    @property
+    def active(self) -> np.ndarray:
+        """``(N,)`` bool: the drones in the formation (not detached)."""
+        return self.parent != DETACHED
+
+    @property
+    def root(self) -> int:
+        """Index of the leader."""
+        return int(np.flatnonzero(self.parent == -1)[0])
+
     def depth(self) -> np.ndarray:
-        """Level of every drone in the tree, ``(N,)``: 0 for the leader."""
+        """Level of every drone in the tree, ``(N,)``: 0 for the leader, -1 if detached."""
         depth = np.full(self.n_drones, -1)
         for k, members in enumerate(self.levels()):
             depth[members] = k
         return depth
 
     def levels(self) -> list[np.ndarray]:
-        """Drone indices per level, root first."""
-        out = [np.flatnonzero(self.parent < 0)]
+        """Drone indices per level, root first (detached drones are in none)."""
+        out = [np.flatnonzero(self.parent == -1)]
         seen = out[0].size
-        while seen < self.n_drones:
+        while seen < np.count_nonzero(self.active):
             nxt = np.flatnonzero(np.isin(self.parent, out[-1]))
             if nxt.size == 0:
                 break  # the rest is unreachable: a cycle
@@ -124,7 +154,10 @@ class FormationTree:
         return Formation(tuple(names), self.formation_offsets())
 
     def formation_offsets(self) -> np.ndarray:
-        """Position of each drone relative to the leader ``(N, 3)``, offsets composed."""
+        """Position of each drone relative to the leader ``(N, 3)``, offsets composed.
+
+        Rows of detached drones are zero.
+        """
         rel = np.zeros((self.n_drones, 3))
         for members in self.levels()[1:]:
             rel[members] = rel[self.parent[members]] + self.offset[members]
@@ -221,9 +254,9 @@ class HierarchyPlanner:
         max_speed: float,
         safe_distance: float,
     ) -> None:
-        self.tree = tree
         self._leader = leader_planner
-        self._levels = tree.levels()
+        # The leader planner's row that holds the mission; a promoted leader flies it.
+        self._mission = tree.root
         self._dt = dt
         self.max_speed = max_speed
         self.safe_distance = safe_distance
@@ -232,9 +265,23 @@ class HierarchyPlanner:
         # Where each drone stood when its target last moved, and that target.
         self._anchor = self._sp[:, :3].copy()
         self._target = self._sp[:, :3].copy()
+        # Drones on their way to a new slot (rule 5).
+        self._transit = np.zeros(n, dtype=bool)
+        self.rewire(tree)
+
+    def rewire(self, tree: FormationTree, movers: Sequence[int] = ()) -> None:
+        """Fly ``tree`` from the next tick on; ``movers`` are drones sent to a new slot.
+
+        The leader planner's mission row stays that of the first tree's leader,
+        so a promoted leader takes over the mission.
+        """
+        self.tree = tree
+        self._levels = tree.levels()
+        n = tree.n_drones
         rank = np.lexsort((np.arange(n), tree.depth()))  # priority: level, then index
         self._priority = np.empty(n, dtype=np.int64)
         self._priority[rank] = np.arange(n)
+        self._transit[list(movers)] = True
 
     def setpoints(self, inbox: Inbox) -> np.ndarray:
         """One planner tick: targets down the tree, travel limit, separation guard."""
@@ -246,12 +293,14 @@ class HierarchyPlanner:
         step = self.max_speed * self._dt
         for k, members in enumerate(self._levels):
             if k == 0:
-                target = leader_row[members, :3]
-                new[members, 3] = leader_row[members, 3]
+                target = leader_row[[self._mission], :3]
+                new[members, 3] = leader_row[self._mission, 3]
             else:
                 par = tree.parent[members]
-                # The parent's broadcast: its measured position, its setpoint just published.
+                # The parent's broadcast: its measured position, its setpoint just published,
+                # or, while it travels to a new slot, that slot (rule 5).
                 source = np.where(tree.tight[members, None], own_pos[par], new[par, :3])
+                source = np.where(self._transit[par, None], self._target[par], source)
                 target = source + tree.offset[members]
                 new[members, 3] = new[par, 3]
                 target = self._hold_until_parent_moved(members, par, own_pos, target)
@@ -263,7 +312,11 @@ class HierarchyPlanner:
             dist = np.linalg.norm(delta, axis=1, keepdims=True)
             scale = np.minimum(1.0, step / np.maximum(dist, 1e-12))
             new[members, :3] = prev[members, :3] + delta * scale
+        for obstacle in own_pos[~tree.active]:
+            new = self._clear_of_falling(prev, new, obstacle)
         self._sp = self._guard(prev, new)
+        arrived = np.linalg.norm(self._sp[:, :3] - self._target, axis=1) < 1e-9
+        self._transit &= ~arrived
         return self._sp.copy()
 
     def _hold_until_parent_moved(
@@ -278,14 +331,39 @@ class HierarchyPlanner:
     def _guard(self, prev: np.ndarray, new: np.ndarray) -> np.ndarray:
         """Hold moves that would bring two setpoints closer than the safe distance."""
         out = new.copy()
+        ids = np.flatnonzero(self.tree.active)  # a detached drone's setpoint means nothing
         for _ in range(3):
-            pairs = conflicts(out[:, :3], self.safe_distance)
+            pairs = ids[conflicts(out[ids, :3], self.safe_distance)]
             if pairs.size == 0:
                 return out
             a, b = pairs[:, 0], pairs[:, 1]
             lower = np.where(self._priority[a] > self._priority[b], a, b)
             out[lower, :3] = prev[lower, :3]
         # Still in conflict: every drone of a conflicting pair waits this tick.
-        pairs = conflicts(out[:, :3], self.safe_distance)
+        pairs = ids[conflicts(out[ids, :3], self.safe_distance)]
         out[pairs.ravel(), :3] = prev[pairs.ravel(), :3]
+        return out
+
+    def _clear_of_falling(
+        self, prev: np.ndarray, new: np.ndarray, obstacle: np.ndarray
+    ) -> np.ndarray:
+        """Rule 4: keep setpoints out of the cylinder below and around a falling drone."""
+        r = self.safe_distance
+        ids = np.flatnonzero(self.tree.active)
+
+        def inside(sp: np.ndarray) -> np.ndarray:
+            radial = np.linalg.norm(sp[:, :2] - obstacle[:2], axis=1)
+            return (radial < r) & (sp[:, 2] < obstacle[2] + r)
+
+        was_in = inside(prev[ids])
+        out = new.copy()
+        entering = ids[inside(new[ids]) & ~was_in]
+        out[entering, :3] = prev[entering, :3]
+        stuck = ids[was_in]
+        away = prev[stuck, :2] - obstacle[:2]
+        norm = np.linalg.norm(away, axis=1, keepdims=True)
+        # Right below it there is no outward direction: take +x, any fixed choice will do.
+        away = np.where(norm > 1e-9, away / np.maximum(norm, 1e-12), [1.0, 0.0])
+        out[stuck, :2] = prev[stuck, :2] + self.max_speed * self._dt * away
+        out[stuck, 2] = prev[stuck, 2]
         return out

@@ -7,7 +7,7 @@ The planner runs in Python at ``dt_planner``; between its ticks the compiled
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -21,6 +21,7 @@ from formflight.errors import DivergenceError
 from formflight.io.scenario import Scenario
 from formflight.planning.base import Inbox, Planner
 from formflight.planning.hierarchy import HierarchyPlanner, tree_from_drones
+from formflight.planning.recovery import recovering_planner
 from formflight.planning.waypoints import WaypointPlanner
 from formflight.simulation import kernel as K
 from formflight.simulation.result import Event, SimResult
@@ -63,9 +64,12 @@ def default_planner(scenario: Scenario) -> Planner:
         return waypoints
     tree = tree_from_drones(scenario.drones, form.coupling)
     start = np.array([[*d.initial_position, d.initial_yaw] for d in scenario.drones])
-    return HierarchyPlanner(
+    hierarchy = HierarchyPlanner(
         tree, waypoints, start, scenario.simulation.dt_planner, form.max_speed, form.safe_distance
     )
+    if scenario.failure_detection is None:
+        return hierarchy
+    return recovering_planner(scenario, hierarchy)
 
 
 def _wind_tables(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -197,7 +201,8 @@ def run(
         status=status.copy(),
         touchdown_time=np.where(np.isnan(contact[:, K.C_SPEED]), np.nan, contact[:, K.C_TIME]),
         touchdown_speed=contact[:, K.C_SPEED].copy(),
-        events=_events(scenario, status, contact),
+        # A planner may report its decisions (failure notices, slot moves) as events.
+        events=_events(scenario, status, contact, getattr(planner, "events", ())),
         scenario_name=scenario.name,
         scenario_text=scenario.text,
         controller=design.name,
@@ -209,8 +214,10 @@ def run(
     )
 
 
-def _events(scenario: Scenario, status: np.ndarray, contact: np.ndarray) -> tuple[Event, ...]:
-    events = [
+def _events(
+    scenario: Scenario, status: np.ndarray, contact: np.ndarray, planned: Sequence[Event] = ()
+) -> tuple[Event, ...]:
+    events = [*planned] + [
         Event(
             f.time,
             "rotor_failure",

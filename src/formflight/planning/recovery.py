@@ -1,0 +1,207 @@
+"""Bottom-up reformation after one engine failure, by shortest path (Publication IV).
+
+The thesis (section 5.4) reforms the swarm "bottom-up to bypass the faulty
+node" with a shortest path algorithm; the graph and the cost are not given.
+Ours:
+
+- **Formation graph**: the slots of the formation tree, with a directed edge
+  from every slot to each of its children, of cost the distance between the
+  two slots. Edges point down the tree, so every move on a path is one level
+  up: bottom-up.
+- **Path**: Dijkstra (``scipy.sparse.csgraph.dijkstra``) from the vacated
+  slot; the path ends at the leaf slot of least cost (lowest index on a tie).
+  The drone on each slot of the path moves one slot up it, into the slot its
+  parent vacated; the leaf slot at the end is given up. Every other drone
+  keeps its slot. A failed leaf leaves no gap to fill: no move.
+- **Rewiring**: each slot keeps its parent slot and offset; a drone's new
+  parent is whoever now holds its slot's parent slot. So the failed drone's
+  children re-attach to the drone that took its slot, and the failed drone is
+  detached, with no children. A failed leader's slot is taken by a sub-leader
+  in the same way, and it flies the leader's mission.
+
+The swarm-wide decision is a function of the shared tree and the failure
+notice only, so every surviving drone computes the same moves.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from formflight.dynamics import layout as L
+from formflight.planning.base import Inbox
+from formflight.planning.detection import (
+    DetectorSettings,
+    FailureDetector,
+    climb_rate,
+    tilt,
+)
+from formflight.planning.hierarchy import DETACHED, FormationTree, HierarchyPlanner
+from formflight.simulation.result import Event
+
+if TYPE_CHECKING:
+    from formflight.io.scenario import Scenario
+
+FAILURE_DETECTED = "failure_detected"
+SLOT_MOVE = "slot_move"
+
+
+@dataclass(frozen=True)
+class SlotMove:
+    """One drone's move into the slot above it on the path.
+
+    Attributes
+    ----------
+    drone : int
+        The drone that moves.
+    slot_from, slot_to : int
+        The slots, named by drone index: in ``reform``, of the drone holding the
+        slot in the tree given; in events, of the drone holding it at t = 0.
+    distance : float
+        Distance between the two slots [m].
+    """
+
+    drone: int
+    slot_from: int
+    slot_to: int
+    distance: float
+
+
+def formation_graph(tree: FormationTree) -> csr_matrix:
+    """Directed slot graph ``(N, N)``: parent -> child, cost the slot distance [m].
+
+    Detached drones hold no slot and have no edges.
+    """
+    child = np.flatnonzero(tree.parent >= 0)
+    cost = np.linalg.norm(tree.offset[child], axis=1)  # a child's offset is the slot distance
+    n = tree.n_drones
+    # Two slots at the same spot would make a zero entry, which csgraph reads as no edge.
+    cost = np.maximum(cost, 1e-12)
+    return csr_matrix((cost, (tree.parent[child], child)), shape=(n, n))
+
+
+def shortest_path_to_leaf(graph: csr_matrix, source: int) -> list[int]:
+    """Least-cost path ``[source, ..., leaf]`` down a directed graph to a node with no out-edge.
+
+    Ties go to the leaf of lower index. ``[source]`` when the source is a leaf.
+    """
+    dist, pred = dijkstra(graph, directed=True, indices=source, return_predecessors=True)
+    leaves = np.flatnonzero(np.diff(graph.indptr) == 0)
+    leaves = leaves[np.isfinite(dist[leaves])]
+    leaf = int(leaves[np.argmin(dist[leaves])])  # argmin takes the first: the lowest index
+    path = [leaf]
+    while path[-1] != source:
+        path.append(int(pred[path[-1]]))
+    return path[::-1]
+
+
+def reform(tree: FormationTree, failed: int) -> tuple[FormationTree, list[SlotMove]]:
+    """The rewired tree and the slot moves that bypass drone ``failed``.
+
+    Slots are named by drone index in ``tree``: slot ``s`` is where drone ``s``
+    flies in ``tree``.
+    """
+    path = shortest_path_to_leaf(formation_graph(tree), failed)
+    holder = np.arange(tree.n_drones)  # holder[s]: the drone now in slot s
+    moves = []
+    for upper, lower in zip(path[:-1], path[1:], strict=True):
+        holder[upper] = lower
+        distance = float(np.linalg.norm(tree.offset[lower]))
+        moves.append(SlotMove(lower, lower, upper, distance))
+    parent = np.full(tree.n_drones, DETACHED)
+    offset = np.zeros_like(tree.offset)
+    tight = tree.tight.copy()
+    slots = [s for s in np.flatnonzero(tree.active) if s != path[-1]]
+    for s in slots:
+        d = holder[s]
+        parent[d] = -1 if tree.parent[s] < 0 else holder[tree.parent[s]]
+        offset[d] = tree.offset[s]
+        tight[d] = tree.tight[s]
+    return FormationTree(parent, offset, tight), moves
+
+
+def move_detail(move: SlotMove, names: tuple[str, ...]) -> str:
+    """The ``detail`` of a ``slot_move`` event: ``"slot F1 -> S1, 1.118 m"``."""
+    return f"slot {names[move.slot_from]} -> {names[move.slot_to]}, {move.distance:.6f} m"
+
+
+_MOVE = re.compile(r"slot (\S+) -> (\S+), (\S+) m")
+
+
+def parse_move(event: Event, names: tuple[str, ...]) -> SlotMove:
+    """The ``SlotMove`` of a ``slot_move`` event (the inverse of ``move_detail``)."""
+    match = _MOVE.fullmatch(event.detail)
+    if event.kind != SLOT_MOVE or match is None:
+        raise ValueError(f"not a slot move event: {event}")
+    slot_from, slot_to, distance = match.groups()
+    return SlotMove(event.drone, names.index(slot_from), names.index(slot_to), float(distance))
+
+
+class RecoveringPlanner:
+    """A ``HierarchyPlanner`` that detects engine failures and reforms around them.
+
+    Parameters
+    ----------
+    hierarchy : HierarchyPlanner
+    detector : FailureDetector
+    names : tuple of str
+        Drone ids, for the event details.
+
+    Attributes
+    ----------
+    events : list of Event
+        ``failure_detected`` and ``slot_move`` events, for ``SimResult.events``.
+    """
+
+    def __init__(
+        self, hierarchy: HierarchyPlanner, detector: FailureDetector, names: tuple[str, ...]
+    ) -> None:
+        self.hierarchy = hierarchy
+        self.detector = detector
+        self.names = names
+        self.events: list[Event] = []
+        self._last: np.ndarray | None = None
+        self._slot = np.arange(len(names))  # each drone's slot, named by its holder at t = 0
+
+    def setpoints(self, inbox: Inbox) -> np.ndarray:
+        """Detect on what the drones broadcast, rewire if needed, then the hierarchy's tick."""
+        if self._last is not None:
+            for f in self.detector.update(inbox.time, inbox.own_state, self._last):
+                self._bypass(inbox, self._last, int(f))
+        self._last = self.hierarchy.setpoints(inbox)
+        return self._last
+
+    def _bypass(self, inbox: Inbox, setpoint: np.ndarray, failed: int) -> None:
+        tree = self.hierarchy.tree
+        if not tree.active[failed] or np.count_nonzero(tree.active) == 1:
+            return  # already out, or the last drone: no formation left to reform
+        new_tree, moves = reform(tree, failed)
+        row = inbox.own_state[[failed]]
+        seen = (
+            f"{self.names[failed]}: tilt {tilt(row)[0]:.3f} rad, "
+            f"{setpoint[failed, L.SP_Z] - row[0, L.Z]:.3f} m below its setpoint, "
+            f"climb rate {climb_rate(row)[0]:.3f} m/s"
+        )
+        self.events.append(Event(inbox.time, FAILURE_DETECTED, failed, seen))
+        slot = self._slot.copy()
+        for m in moves:
+            named = SlotMove(m.drone, self._slot[m.slot_from], self._slot[m.slot_to], m.distance)
+            slot[m.drone] = self._slot[m.slot_to]
+            self.events.append(
+                Event(inbox.time, SLOT_MOVE, m.drone, move_detail(named, self.names))
+            )
+        self._slot = slot
+        self.hierarchy.rewire(new_tree, [m.drone for m in moves])
+
+
+def recovering_planner(scenario: Scenario, hierarchy: HierarchyPlanner) -> RecoveringPlanner:
+    """The scenario's hierarchy with its ``[failure_detection]`` settings (defaults if none)."""
+    spec = scenario.failure_detection
+    settings = DetectorSettings() if spec is None else DetectorSettings(**spec.model_dump())
+    detector = FailureDetector(settings, scenario.n_drones)
+    return RecoveringPlanner(hierarchy, detector, tuple(d.id for d in scenario.drones))
