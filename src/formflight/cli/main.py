@@ -233,6 +233,18 @@ def reconfigure_command(
     out.print(f"capt_condition_holds: {summary['capt_condition_holds']}", markup=False)
 
 
+@app.command("reconfigure-benchmark")
+def reconfigure_benchmark_command(
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    quick: Annotated[bool, typer.Option(help="Two small swarms instead of six.")] = False,
+    seed: Annotated[int, typer.Option(help="Seeds the failure sets.", min=0)] = 0,
+) -> None:
+    """Six swarms x two failure sets x four methods, flown; TPS lambda study; findings."""
+    from formflight.cli.reconfigure_bench import reconfigure_benchmark
+
+    reconfigure_benchmark(out, as_json, quick, seed)
+
+
 @app.command("bench")
 def bench_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
