@@ -12,6 +12,11 @@ $(BIN)/python:
 
 $(VENV)/.base: pyproject.toml | $(BIN)/python
 	$(BIN)/pip install --quiet -e .
+	@# ffmpeg makes MP4 animations; without it they are GIFs, so a failed install is no error.
+	@command -v ffmpeg >/dev/null || (command -v apt-get >/dev/null && \
+		(apt-get install -y -qq ffmpeg >/dev/null 2>&1 || \
+		sudo -n apt-get install -y -qq ffmpeg >/dev/null 2>&1)) || \
+		echo "ffmpeg not installed: animations will be GIF"
 	touch $@
 
 $(VENV)/.dev: pyproject.toml | $(BIN)/python

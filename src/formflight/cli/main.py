@@ -292,6 +292,13 @@ def bench_command(
     out.print(table)
 
 
+# Pictures of saved runs: the command bodies live in cli/viz.py.
+from formflight.cli import viz as _viz  # noqa: E402
+
+app.command("plot")(_viz.plot_command)
+app.command("animate")(_viz.animate_command)
+
+
 def _threads() -> int:
     import numba
 

@@ -1,0 +1,147 @@
+"""A 3D animation of a run: the swarm, its setpoints and its tree, with the time shown.
+
+MP4 through ffmpeg where the system has it, else GIF through Pillow (which
+matplotlib already depends on). Kept cheap: a small figure, at most
+``max_frames`` frames sampled evenly from the log, played at ``fps``.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+from matplotlib.animation import FFMpegWriter, PillowWriter
+from matplotlib.lines import Line2D
+from matplotlib.ticker import MaxNLocator
+
+from formflight.errors import FormflightError
+from formflight.simulation.result import SimResult
+from formflight.viz.figures import drone_colours, new_figure
+from formflight.viz.runinfo import run_info
+
+FPS = 12
+MAX_FRAMES = 100
+
+
+def has_ffmpeg() -> bool:
+    """Whether an ``ffmpeg`` executable is on the PATH."""
+    return shutil.which("ffmpeg") is not None
+
+
+def default_suffix() -> str:
+    """``.mp4`` where ffmpeg is available, else ``.gif``."""
+    return ".mp4" if has_ffmpeg() else ".gif"
+
+
+def frame_indices(n_samples: int, max_frames: int = MAX_FRAMES) -> np.ndarray:
+    """Log sample indices of the frames, evenly spread, first and last included."""
+    count = max(2, min(n_samples, max_frames))
+    return np.unique(np.round(np.linspace(0, n_samples - 1, count)).astype(int))
+
+
+def animate_result(
+    result: SimResult, path: str | Path, fps: int = FPS, max_frames: int = MAX_FRAMES
+) -> Path:
+    """Write a 3D animation of ``result`` to ``path`` (``.mp4`` or ``.gif``); returns the path.
+
+    Drones are dots in their colours, setpoints hollow squares, tree edges grey;
+    a drone with a failed rotor is ringed red, a crashed or diverged one is a
+    black cross from that instant on. The title shows the simulated time and
+    how much faster than real time the animation plays.
+
+    Raises
+    ------
+    FormflightError
+        The suffix is neither ``.mp4`` nor ``.gif``, or ``.mp4`` without ffmpeg.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".mp4", ".gif"):
+        raise FormflightError(f"{path}: animation must be .mp4 or .gif, not {suffix or 'none'!r}")
+    if suffix == ".mp4" and not has_ffmpeg():
+        raise FormflightError(f"{path}: .mp4 needs ffmpeg, which is not installed; use .gif")
+    info = run_info(result)
+    pos, sp, t = result.positions, result.position_setpoints, result.time
+    frames = frame_indices(len(t), max_frames)
+    speed = (t[-1] - t[0]) / max(len(frames) / fps, 1e-9)
+    rotor_failed, crashed = _failure_times(result)
+    colours = drone_colours(result.n_drones)
+
+    fig = new_figure(5.0, 4.2)
+    fig.set_layout_engine("none")  # a layout pass per frame would double the cost
+    ax = fig.add_subplot(projection="3d")
+    finite = pos[np.isfinite(pos).all(axis=-1)]
+    lo, hi = finite.min(axis=0) - 0.5, finite.max(axis=0) + 0.5
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(min(0.0, lo[2]), hi[2])
+    ax.set_xlabel("x [m]", fontsize=8)
+    ax.set_ylabel("y [m]", fontsize=8)
+    ax.set_zlabel("z [m]", fontsize=8)
+    ax.tick_params(labelsize=7)
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(MaxNLocator(4))  # tick labels are most of a frame's cost
+    edges = info.edges()
+    links = [ax.plot([], [], [], color="0.6", lw=0.8)[0] for _ in edges]
+    setpoints = ax.scatter(*sp[0].T, s=22, facecolors="none", edgecolors=colours, marker="s")
+    drones = ax.scatter(*pos[0].T, s=18, color=colours, depthshade=False)
+    failed = ax.plot([], [], [], "o", ms=9, mfc="none", mec="tab:red", mew=1.5)[0]
+    dead = ax.plot([], [], [], "x", ms=8, color="k", mew=2)[0]
+    handles = [
+        Line2D([], [], ls="", marker="o", color="0.3", label="drone"),
+        Line2D([], [], ls="", marker="s", mfc="none", color="0.3", label="setpoint"),
+    ]
+    if np.isfinite(rotor_failed).any():
+        handles.append(
+            Line2D([], [], ls="", marker="o", mfc="none", mec="tab:red", label="rotor failed")
+        )
+    if np.isfinite(crashed).any():
+        handles.append(Line2D([], [], ls="", marker="x", color="k", label="crashed"))
+    ax.legend(handles=handles, fontsize=7, loc="upper left")
+    title = ax.set_title("", fontsize=9)
+
+    def draw(k: int) -> None:
+        p = pos[k]
+        drones._offsets3d = tuple(p.T)  # type: ignore[attr-defined]  # mplot3d's own update path
+        setpoints._offsets3d = tuple(sp[k].T)  # type: ignore[attr-defined]
+        for line, (a, b) in zip(links, edges, strict=True):
+            line.set_data_3d(*p[[a, b]].T)
+        now = t[k]
+        f = (rotor_failed <= now) & ~(crashed <= now)
+        failed.set_data_3d(*p[f].T)
+        dead.set_data_3d(*p[crashed <= now].T)
+        title.set_text(
+            f"{result.scenario_name} [{result.case}, {result.controller}]   "
+            f"t = {now:5.1f} s   (x{speed:.1f})"
+        )
+
+    writer = FFMpegWriter(fps=fps, bitrate=900) if suffix == ".mp4" else PillowWriter(fps=fps)
+    # The temporary name keeps the suffix: the writers pick the format from it.
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{suffix}")
+    try:
+        # Our own loop, not FuncAnimation: it would draw each frame once more than needed.
+        with writer.saving(fig, str(tmp), dpi=85):
+            for k in frames:
+                draw(int(k))
+                writer.grab_frame()
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def _failure_times(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
+    """First rotor failure and first crash or divergence of each drone ``(N,)`` [s]; inf: none."""
+    rotor = np.full(result.n_drones, np.inf)
+    crash = np.full(result.n_drones, np.inf)
+    for e in result.events:
+        if not 0 <= e.drone < result.n_drones:
+            continue
+        if e.kind == "rotor_failure":
+            rotor[e.drone] = min(rotor[e.drone], e.time)
+        elif e.kind in ("crash", "divergence"):
+            crash[e.drone] = min(crash[e.drone], e.time)
+    return rotor, crash

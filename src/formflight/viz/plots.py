@@ -1,0 +1,239 @@
+"""PNG plots of one run: trajectories, tracking, separation, rotor thrusts.
+
+Each ``*_figure`` function takes a ``SimResult`` and returns a matplotlib
+``Figure``; ``plot_result`` writes them all. Every time axis carries the
+run's events (wind spans shaded, failures, touchdowns and crashes as dotted
+lines). See ``docs/report.md`` for what each plot shows.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from mpl_toolkits.mplot3d import Axes3D
+
+from formflight.metrics.separation import separation_over_time
+from formflight.simulation.result import SimResult
+from formflight.viz.figures import drone_colours, mark_events, new_figure, save_png
+from formflight.viz.runinfo import RunInfo, featured_drones, run_info
+
+# Above this many drones, per-drone lines give way to swarm statistics.
+MAX_LINES = 12
+# Trajectories drawn in 3D at most (every drone appears in the snapshots).
+MAX_TRAJECTORIES = 60
+SNAPSHOTS = 4
+
+
+def trajectories_figure(result: SimResult, info: RunInfo | None = None) -> Figure:
+    """3D paths of the drones, with the formation (tree edges) drawn at a few instants."""
+    info = info or run_info(result)
+    pos = result.positions
+    n = result.n_drones
+    colours = drone_colours(n)
+    fig = new_figure(7.5, 6.0)
+    ax = fig.add_subplot(projection="3d")
+    for i in range(min(n, MAX_TRAJECTORIES)):
+        label = result.drone_ids[i] if n <= MAX_LINES else None
+        ax.plot(*pos[:, i].T, color=colours[i], lw=1.0, label=label)
+    edges = info.edges()
+    snaps = snapshot_indices(result.time)
+    for k, shade in zip(snaps, np.linspace(0.35, 0.9, len(snaps)), strict=True):
+        p = pos[k]
+        ax.scatter(*p.T, color=colours, s=14, depthshade=False, edgecolors="k", linewidths=0.3)
+        for a, b in edges:
+            ax.plot(*p[[a, b]].T, color=str(1.0 - shade), lw=0.9)
+        top = np.nanargmax(p[:, 2]) if info.parent is None else int(np.argmin(info.depth))
+        ax.text(*p[top] + [0.0, 0.0, 0.35], f"{result.time[k]:.0f} s", fontsize=8)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z (altitude) [m]")
+    _equal_xy(ax, pos)
+    what = "formation tree" if len(edges) else "positions"
+    ax.set_title(f"{_name(result)}: 3D trajectories, {what} at {SNAPSHOTS} instants", fontsize=10)
+    if n <= MAX_LINES:
+        handles, _ = ax.get_legend_handles_labels()
+        if len(edges):
+            handles.append(Line2D([], [], color="0.4", label="parent-child link"))
+        ax.legend(handles=handles, fontsize=7, loc="upper left", ncols=2)
+    return fig
+
+
+def position_figure(result: SimResult, info: RunInfo | None = None) -> Figure:
+    """Position (solid) against setpoint (dashed) over time, per axis, for featured drones."""
+    info = info or run_info(result)
+    drones = featured_drones(info, result.n_drones)
+    colours = drone_colours(result.n_drones)
+    fig = new_figure(8.0, 7.0)
+    axes = fig.subplots(3, 1, sharex=True)
+    t = result.time
+    for row, (ax, name) in enumerate(zip(axes, ("x", "y", "z (altitude)"), strict=True)):
+        for i in drones:
+            ax.plot(t, result.positions[:, i, row], color=colours[i], lw=1.2)
+            ax.plot(t, result.position_setpoints[:, i, row], color=colours[i], lw=1.0, ls="--")
+        ax.set_ylabel(f"{name} [m]")
+        ax.grid(alpha=0.3)
+        events = mark_events(ax, info, result.drone_ids)
+    axes[-1].set_xlabel("time [s]")
+    handles = [Line2D([], [], color=colours[i], label=result.drone_ids[i]) for i in drones]
+    handles += [
+        Line2D([], [], color="k", label="position"),
+        Line2D([], [], color="k", ls="--", label="setpoint"),
+    ]
+    fig.legend(handles=handles + events, loc="outside right upper", fontsize=8)
+    fig.suptitle(f"{_name(result)}: position and setpoint", fontsize=11)
+    return fig
+
+
+def tracking_error(result: SimResult) -> np.ndarray:
+    """Distance of each drone from its position setpoint ``(T, N)`` [m]."""
+    return np.linalg.norm(result.positions - result.position_setpoints, axis=-1)
+
+
+def tracking_error_figure(result: SimResult, info: RunInfo | None = None) -> Figure:
+    """Tracking error over time: every drone of a small swarm, else median, 90 % and max."""
+    info = info or run_info(result)
+    err = tracking_error(result)
+    t = result.time
+    fig = new_figure(8.0, 4.2)
+    ax = fig.add_subplot()
+    if result.n_drones <= MAX_LINES:
+        colours = drone_colours(result.n_drones)
+        for i, name in enumerate(result.drone_ids):
+            ax.plot(t, err[:, i], color=colours[i], lw=1.0, label=name)
+    else:
+        ax.plot(t, np.nanmax(err, axis=1), color="tab:red", lw=1.0, label="max over drones")
+        ax.plot(t, np.nanpercentile(err, 90, axis=1), color="tab:orange", lw=1.0, label="90 %")
+        ax.plot(t, np.nanmedian(err, axis=1), color="tab:blue", lw=1.0, label="median")
+    handles, _ = ax.get_legend_handles_labels()
+    handles += mark_events(ax, info, result.drone_ids)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("|position - setpoint| [m]")
+    ax.grid(alpha=0.3)
+    ax.set_title(f"{_name(result)}: tracking error", fontsize=11)
+    fig.legend(handles=handles, loc="outside right upper", fontsize=8)
+    return fig
+
+
+def separation_figure(result: SimResult, info: RunInfo | None = None) -> Figure:
+    """Least distance between any two drones over time, with the safe and collision distances."""
+    info = info or run_info(result)
+    sep = separation_over_time(result.positions)
+    fig = new_figure(8.0, 4.2)
+    ax = fig.add_subplot()
+    ax.plot(
+        result.time,
+        np.where(np.isfinite(sep), sep, np.nan),
+        color="tab:blue",
+        lw=1.2,
+        label=f"min separation (least {np.min(sep, initial=np.inf):.2f} m)",
+    )
+    if info.safe_distance is not None:
+        ax.axhline(
+            info.safe_distance,
+            color="tab:orange",
+            ls="--",
+            lw=1.0,
+            label=f"safe travel distance {info.safe_distance:g} m",
+        )
+    ax.axhline(
+        info.collision_distance,
+        color="tab:red",
+        ls="-",
+        lw=1.0,
+        label=f"collision distance {info.collision_distance:g} m",
+    )
+    handles, _ = ax.get_legend_handles_labels()
+    handles += mark_events(ax, info, result.drone_ids)
+    ax.set_ylim(bottom=0.0)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("min distance between drones [m]")
+    ax.grid(alpha=0.3)
+    ax.set_title(f"{_name(result)}: inter-drone separation", fontsize=11)
+    fig.legend(handles=handles, loc="outside right upper", fontsize=8)
+    return fig
+
+
+def thrust_figure(result: SimResult, info: RunInfo | None = None) -> Figure:
+    """Delivered rotor thrusts of featured drones, with the limits ``0`` and ``T_max``."""
+    info = info or run_info(result)
+    drones = featured_drones(info, result.n_drones)
+    cols = 1 if len(drones) == 1 else 2
+    rows = -(-len(drones) // cols)
+    fig = new_figure(8.5, 2.6 * rows + 0.8)
+    axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, squeeze=False)).ravel()
+    t = result.time
+    for ax, i in zip(axes, drones, strict=False):
+        for r in range(result.rotor_thrusts.shape[-1]):
+            ax.plot(t, result.rotor_thrusts[:, i, r], lw=0.9, label=f"rotor {r + 1}")
+        t_max = result.plant[i].max_rotor_thrust
+        ax.axhline(t_max, color="tab:red", ls="--", lw=1.0, label=f"limit T_max {t_max:g} N")
+        ax.axhline(0.0, color="0.3", ls="--", lw=0.8, label="limit 0 N")
+        events = mark_events(ax, info, result.drone_ids)
+        ax.set_title(f"drone {result.drone_ids[i]}", fontsize=9)
+        ax.set_ylabel("thrust [N]")
+        ax.grid(alpha=0.3)
+    for ax in axes[len(drones) :]:
+        ax.set_visible(False)
+    for ax in axes[-cols:]:
+        ax.set_xlabel("time [s]")
+    handles, _ = axes[0].get_legend_handles_labels()
+    fig.legend(handles=handles + events, loc="outside right upper", fontsize=8)
+    fig.suptitle(f"{_name(result)}: rotor thrusts", fontsize=11)
+    return fig
+
+
+# File stem -> figure, in the order the report shows them.
+PLOTS: dict[str, Callable[[SimResult, RunInfo | None], Figure]] = {
+    "trajectories": trajectories_figure,
+    "position": position_figure,
+    "tracking_error": tracking_error_figure,
+    "separation": separation_figure,
+    "rotor_thrusts": thrust_figure,
+}
+
+
+def plot_result(result: SimResult, out_dir: str | Path, prefix: str = "") -> list[Path]:
+    """Write every plot of ``result`` as ``out_dir/{prefix}{name}.png``; returns the paths.
+
+    Parameters
+    ----------
+    result : SimResult
+    out_dir : path
+        Created if missing.
+    prefix : str
+        Put before each file name (the report keeps several runs in one folder).
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    info = run_info(result)
+    return [
+        save_png(make(result, info), out / f"{prefix}{name}.png")
+        for name, make in PLOTS.items()
+        if name != "separation" or result.n_drones >= 2  # one drone has no separation
+    ]
+
+
+def snapshot_indices(time: np.ndarray, count: int = SNAPSHOTS) -> np.ndarray:
+    """Sample indices of ``count`` instants evenly spread from start to end."""
+    return np.unique(np.round(np.linspace(0, len(time) - 1, count)).astype(int))
+
+
+def _equal_xy(ax: Axes3D, pos: np.ndarray) -> None:
+    """Same scale on x and y, so the formation's shape is not distorted."""
+    p = pos[np.isfinite(pos).all(axis=-1)]
+    if p.size == 0:
+        return
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    mid, half = (lo + hi) / 2, max(float((hi - lo)[:2].max()) / 2, 0.5) * 1.05
+    ax.set_xlim(mid[0] - half, mid[0] + half)
+    ax.set_ylim(mid[1] - half, mid[1] + half)
+    ax.set_zlim(min(0.0, lo[2]), hi[2] + 0.5)
+
+
+def _name(result: SimResult) -> str:
+    case = "" if result.case == "nominal" else f" [{result.case}]"
+    return f"{result.scenario_name}{case} ({result.controller})"

@@ -1,0 +1,124 @@
+"""What a picture of a run needs beyond its arrays, read from the scenario inside it.
+
+No matplotlib here: these are the numbers the plots draw, so tests can check
+them against the metrics without looking at pixels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from formflight.errors import ScenarioError
+from formflight.io.scenario import Scenario, parse_scenario
+from formflight.planning.hierarchy import tree_from_drones
+from formflight.simulation.result import Event, SimResult
+
+# Event kinds drawn as instants on time axes; wind is drawn as a span.
+INSTANT_KINDS = ("rotor_failure", "touchdown", "crash", "divergence")
+
+
+@dataclass(frozen=True)
+class WindSpan:
+    """A wind step or gust acting from ``start`` to ``end`` [s] on ``drones`` (indices)."""
+
+    start: float
+    end: float
+    shape: str
+    force: tuple[float, float, float]
+    drones: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """Scenario facts about one run.
+
+    Attributes
+    ----------
+    parent : ndarray (N,) of int or None
+        Each drone's parent in the formation tree, -1 for the leader; None
+        when the scenario has no formation.
+    depth : ndarray (N,) of int
+        Level of each drone in the tree (all 0 without a formation).
+    safe_distance : float or None
+        The formation's safe travel distance [m]; None without a formation.
+    collision_distance : float
+        Centre distance below which two drones touch [m]: ``[metrics]
+        collision_distance``, else twice the largest drone radius (the
+        default of ``metrics.summarize``).
+    winds : tuple of WindSpan
+    instants : tuple of Event
+        Failures, touchdowns, crashes and divergences, in time order.
+    """
+
+    parent: np.ndarray | None
+    depth: np.ndarray
+    safe_distance: float | None
+    collision_distance: float
+    winds: tuple[WindSpan, ...]
+    instants: tuple[Event, ...]
+
+    def edges(self) -> np.ndarray:
+        """Parent-child index pairs ``(E, 2)`` of the tree; empty without a formation."""
+        if self.parent is None:
+            return np.zeros((0, 2), dtype=np.int64)
+        child = np.flatnonzero(self.parent >= 0)
+        return np.stack([self.parent[child], child], axis=1)
+
+
+def run_info(result: SimResult) -> RunInfo:
+    """Read the scenario text inside ``result`` and collect what the plots draw."""
+    n = result.n_drones
+    default_collision = 2.0 * max(q.drone_radius for q in result.plant)
+    instants = tuple(e for e in result.events if e.kind in INSTANT_KINDS)
+    scenario = _scenario(result)
+    if scenario is None:
+        # A result written by another version whose text no longer validates:
+        # draw what the arrays alone say.
+        winds = tuple(
+            WindSpan(e.time, e.time, "wind", (0.0, 0.0, 0.0), (e.drone,))
+            for e in result.events
+            if e.kind == "wind"
+        )
+        return RunInfo(None, np.zeros(n, dtype=int), None, default_collision, winds, instants)
+    parent = depth = None
+    if scenario.formation is not None:
+        tree = tree_from_drones(scenario.drones, scenario.formation.coupling)
+        parent, depth = tree.parent, tree.depth()
+    collision = scenario.metrics.collision_distance or default_collision
+    winds = tuple(WindSpan(w.start, w.end, w.shape, w.force, w.drones) for w in scenario.winds)
+    return RunInfo(
+        parent=parent,
+        depth=np.zeros(n, dtype=int) if depth is None else depth,
+        safe_distance=None if scenario.formation is None else scenario.formation.safe_distance,
+        collision_distance=float(collision),
+        winds=winds,
+        instants=instants,
+    )
+
+
+def featured_drones(info: RunInfo, n_drones: int, count: int = 4) -> list[int]:
+    """Drones to show in per-drone plots: all of a small swarm, else the leader and a few.
+
+    With a formation: the leader, then the first drone of each deeper level,
+    then more in list order, up to ``count``; without one, the first ``count``.
+    """
+    if n_drones <= count:
+        return list(range(n_drones))
+    picked: list[int] = []
+    for level in range(int(info.depth.max()) + 1):
+        members = np.flatnonzero(info.depth == level)
+        if members.size:
+            picked.append(int(members[0]))
+    for i in range(n_drones):
+        if i not in picked:
+            picked.append(i)
+    return sorted(picked[:count], key=lambda i: (info.depth[i], i))
+
+
+def _scenario(result: SimResult) -> Scenario | None:
+    try:
+        return parse_scenario(result.scenario_text, result.scenario_name, case=result.case)
+    except ScenarioError:
+        return None
