@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from formflight.metrics import energy, separation
+from formflight.metrics.failure import FailureMetrics, failure_metrics, has_failure
 from formflight.metrics.step import StepMetrics, step_metrics
 from formflight.simulation import kernel
 from formflight.simulation.result import SimResult
@@ -65,14 +66,21 @@ class SwarmMetrics:
 
 @dataclass(frozen=True)
 class Metrics:
-    """Swarm and per-drone metrics of one run."""
+    """Swarm and per-drone metrics of one run; ``failure`` only for a run with an engine failure."""
 
     swarm: SwarmMetrics
     drones: tuple[DroneMetrics, ...]
+    failure: FailureMetrics | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """``{"swarm": {...}, "drones": [{...}, ...]}`` for JSON, NaN and inf as None."""
-        return {"swarm": self.swarm.to_dict(), "drones": [d.to_dict() for d in self.drones]}
+        """``{"swarm": {...}, "drones": [{...}, ...]}`` for JSON, NaN and inf as None.
+
+        Failure metrics, where there are any, are swarm fields.
+        """
+        swarm = self.swarm.to_dict()
+        if self.failure is not None:
+            swarm |= self.failure.to_dict()
+        return {"swarm": swarm, "drones": [d.to_dict() for d in self.drones]}
 
 
 def summarize(result: SimResult, collision_distance: float | None = None) -> Metrics:
@@ -149,7 +157,8 @@ def summarize(result: SimResult, collision_distance: float | None = None) -> Met
         landed=int(np.sum(status == kernel.LANDED)),
         crashed=int(np.sum((status == kernel.CRASHED) | (status == kernel.DIVERGED))),
     )
-    return Metrics(swarm=swarm, drones=drones)
+    failure = failure_metrics(result, collision_distance) if has_failure(result) else None
+    return Metrics(swarm=swarm, drones=drones, failure=failure)
 
 
 def _swarm_settling(step: StepMetrics) -> tuple[float, float]:

@@ -21,7 +21,6 @@ from formflight.errors import DivergenceError
 from formflight.io.scenario import Scenario
 from formflight.planning.base import Inbox, Planner
 from formflight.planning.hierarchy import HierarchyPlanner, tree_from_drones
-from formflight.planning.recovery import recovering_planner
 from formflight.planning.waypoints import WaypointPlanner
 from formflight.simulation import kernel as K
 from formflight.simulation.result import Event, SimResult
@@ -69,6 +68,9 @@ def default_planner(scenario: Scenario) -> Planner:
     )
     if scenario.failure_detection is None:
         return hierarchy
+    # Here, not at the top: planning.recovery makes the simulator's Event records.
+    from formflight.planning.recovery import recovering_planner
+
     return recovering_planner(scenario, hierarchy)
 
 

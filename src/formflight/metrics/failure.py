@@ -1,0 +1,168 @@
+"""Metrics of an engine failure and the reformation around it (Publication IV).
+
+Computed after the run from the result alone: the scheduled ``rotor_failure``
+events (the truth, which the planner never saw), the planner's
+``failure_detected`` and ``slot_move`` events, the scenario's formation tree
+and the logged positions. Definitions (ours; ``docs/failures.md``):
+
+- **formation error** at a sample: the largest distance of a drone in the
+  formation from its slot, the slot placed on the formation leader's measured
+  position, ``max_i |(p_i - p_leader) - (s_i - s_leader)|`` [m], over the
+  drones that hold a slot once the planner's moves are done (failed drones
+  excluded);
+- **reformation time**: from the detection to the first sample from which the
+  formation error stays at or below ``threshold`` for ``hold`` seconds (or to
+  the end of the run) [s];
+- **collisions**: contact episodes as in ``metrics.separation``, split into
+  pairs of healthy drones and pairs of a healthy and a failed drone.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from formflight.metrics import separation
+from formflight.simulation.result import SimResult
+
+if TYPE_CHECKING:
+    from formflight.planning.recovery import SlotMove
+
+# Our choices: a drone within 0.1 m of its slot is in formation (a tenth of the
+# ~1 m neighbour spacing), and it must stay so for 1 s to count as reformed.
+FORMATION_ERROR_THRESHOLD = 0.1
+REFORMED_HOLD = 1.0
+
+
+@dataclass(frozen=True)
+class FailureMetrics:
+    """Failure and reformation metrics, merged into ``metrics.swarm`` of the JSON view."""
+
+    failed_drone: str
+    detection_delay_s: float
+    false_alarms: int
+    reformation_time_s: float
+    formation_error_after_m: float
+    formation_error_threshold_m: float
+    moves: dict[str, float | int]
+    min_separation_healthy_m: float
+    min_separation_to_failed_m: float
+    collisions_healthy: int
+    collisions_with_failed: int
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict for JSON, non-finite floats as None."""
+        out: dict[str, Any] = {}
+        for key, value in self.__dict__.items():
+            if isinstance(value, float) and not math.isfinite(value):
+                value = None
+            out[key] = value
+        return out
+
+
+def has_failure(result: SimResult) -> bool:
+    """Whether the run had a scheduled engine failure."""
+    return any(e.kind == "rotor_failure" for e in result.events)
+
+
+def failure_metrics(
+    result: SimResult,
+    collision_distance: float,
+    threshold: float = FORMATION_ERROR_THRESHOLD,
+    hold: float = REFORMED_HOLD,
+) -> FailureMetrics:
+    """Detection, reformation and separation metrics of a run with an engine failure.
+
+    Parameters
+    ----------
+    result : SimResult
+        A run with at least one ``rotor_failure`` event; the first is reported.
+    collision_distance : float
+        Centre distance below which two drones collide [m].
+    threshold : float
+        Formation error at which the formation counts as reformed [m].
+    hold : float
+        How long the error must stay at or below ``threshold`` [s].
+    """
+    # Here, not at the top: planning.recovery imports the simulator, which imports this.
+    from formflight.planning.recovery import FAILURE_DETECTED, SLOT_MOVE, parse_move
+
+    failures = [e for e in result.events if e.kind == "rotor_failure"]
+    truth = sorted({e.drone for e in failures})
+    first = failures[0]
+    detected = [e for e in result.events if e.kind == FAILURE_DETECTED]
+    hits = [e.time for e in detected if e.drone == first.drone]
+    t_detect = hits[0] if hits else math.nan
+    false_alarms = sum(e.drone not in truth for e in detected)
+
+    ids = result.drone_ids
+    moves = [parse_move(e, ids) for e in result.events if e.kind == SLOT_MOVE]
+    error = _formation_error(result, moves, {e.drone for e in detected} | set(truth))
+    reform = _reformation_time(result.time, error, t_detect, threshold, hold)
+
+    pos = result.positions
+    healthy = np.setdiff1d(np.arange(result.n_drones), truth)
+    to_failed = np.concatenate(
+        [np.linalg.norm(pos[:, healthy] - pos[:, [f]], axis=-1) for f in truth], axis=1
+    )
+    close = to_failed < collision_distance
+    return FailureMetrics(
+        failed_drone=ids[first.drone],
+        detection_delay_s=t_detect - first.time,
+        false_alarms=int(false_alarms),
+        reformation_time_s=reform,
+        formation_error_after_m=float(error[-1]) if error.size else math.nan,
+        formation_error_threshold_m=threshold,
+        moves={"count": len(moves), "distance_m": float(sum(m.distance for m in moves))},
+        min_separation_healthy_m=float(
+            separation.separation_over_time(pos[:, healthy]).min(initial=np.inf)
+        ),
+        min_separation_to_failed_m=float(np.nanmin(to_failed)),
+        collisions_healthy=separation.collision_count(pos[:, healthy], collision_distance),
+        collisions_with_failed=int(close[0].sum() + (close[1:] & ~close[:-1]).sum()),
+    )
+
+
+def _formation_error(result: SimResult, moves: list[SlotMove], failed: set[int]) -> np.ndarray:
+    """Formation error ``(T,)`` [m] of the formation the planner ended with; empty if none."""
+    from formflight.io.scenario import parse_scenario
+    from formflight.planning.hierarchy import tree_from_drones
+
+    scenario = parse_scenario(result.scenario_text, result.scenario_name, result.case)
+    if scenario.formation is None:
+        return np.zeros(0)
+    tree = tree_from_drones(scenario.drones)
+    slots = tree.formation_offsets()  # slot s: where drone s flies at the start
+    slot_of = np.arange(result.n_drones)
+    for m in moves:
+        slot_of[m.drone] = m.slot_to
+    members = np.array([d for d in range(result.n_drones) if d not in failed])
+    leader = members[slot_of[members] == tree.root]
+    if leader.size != 1:
+        return np.zeros(0)
+    pos = result.positions
+    rel = pos[:, members] - pos[:, leader]
+    want = slots[slot_of[members]] - slots[tree.root]
+    return np.linalg.norm(rel - want, axis=-1).max(axis=1)
+
+
+def _reformation_time(
+    time: np.ndarray, error: np.ndarray, t_detect: float, threshold: float, hold: float
+) -> float:
+    """Time from ``t_detect`` to the first sample from which ``error`` stays within bounds."""
+    if error.size == 0 or not math.isfinite(t_detect):
+        return math.nan
+    ok = error <= threshold
+    dt = time[1] - time[0]
+    need = max(1, round(hold / dt))
+    # bad_after[k]: index of the first violation at or after k (len if none).
+    idx = np.where(~ok, np.arange(ok.size), ok.size)
+    bad_after = np.minimum.accumulate(idx[::-1])[::-1]
+    run_ok = bad_after - np.arange(ok.size)  # consecutive samples within bounds from k on
+    good = ok & ((run_ok >= need) | (bad_after == ok.size)) & (time >= t_detect - 1e-9)
+    if not good.any():
+        return math.nan
+    return float(time[np.argmax(good)] - t_detect)
