@@ -1,0 +1,98 @@
+"""The engine-failure and leader-failure scenarios: detection, reformation, no collision."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from formflight.io import results
+from formflight.io.scenario import builtin_text, load_scenario, parse_scenario
+from formflight.metrics import summarize
+from formflight.metrics.failure import FORMATION_ERROR_THRESHOLD
+from formflight.planning.recovery import FAILURE_DETECTED, SLOT_MOVE, parse_move
+from formflight.simulation import run
+from formflight.simulation.result import SimResult
+
+
+def _detection_table() -> str:
+    """The engine-failure scenario's own [failure_detection] table, as TOML."""
+    spec = load_scenario("engine-failure").failure_detection
+    assert spec is not None
+    return "\n[failure_detection]\n" + "".join(
+        f"{k} = {v!r}\n" for k, v in spec.model_dump().items()
+    )
+
+
+@pytest.mark.parametrize("controller", ["lqr", "smc"])
+@pytest.mark.parametrize("case", ["nominal", "mismatch", "disturbance"])
+def test_no_false_alarm_in_the_hierarchical_formation(case: str, controller: str) -> None:
+    text = builtin_text("hierarchical-formation") + _detection_table()
+    result = run(parse_scenario(text, "<test>", case), controller=controller)
+    assert [e for e in result.events if e.kind in (FAILURE_DETECTED, SLOT_MOVE)] == []
+    # Without an engine failure the metrics keep their fields.
+    assert "detection_delay_s" not in summarize(result).to_dict()["swarm"]
+
+
+@pytest.fixture(scope="module")
+def flights() -> dict[tuple[str, str], SimResult]:
+    return {
+        (name, c): run(load_scenario(name), controller=c)
+        for name in ("engine-failure", "leader-failure")
+        for c in ("lqr", "smc")
+    }
+
+
+@pytest.mark.parametrize("controller", ["lqr", "smc"])
+@pytest.mark.parametrize(("name", "drone"), [("engine-failure", "S1"), ("leader-failure", "L")])
+def test_the_detector_fires_on_the_failed_drone(
+    flights: dict[tuple[str, str], SimResult], name: str, drone: str, controller: str
+) -> None:
+    result = flights[name, controller]
+    swarm = summarize(result).to_dict()["swarm"]
+    assert swarm["failed_drone"] == drone
+    assert swarm["false_alarms"] == 0
+    latency = load_scenario(name).failure_detection.latency  # type: ignore[union-attr]
+    # Never before the latency has passed, and within half a second of the failure.
+    assert latency - 1e-9 <= swarm["detection_delay_s"] <= 0.5
+    detected = [e for e in result.events if e.kind == FAILURE_DETECTED]
+    assert [result.drone_ids[e.drone] for e in detected] == [drone]
+
+
+@pytest.mark.parametrize(
+    ("name", "expected_moves", "distance"),
+    [
+        ("engine-failure", [("F1", "S1")], np.sqrt(1.25)),
+        ("leader-failure", [("S2", "L"), ("F3", "S2")], 2.0),
+    ],
+)
+def test_the_scenario_reforms_without_a_collision(
+    flights: dict[tuple[str, str], SimResult],
+    name: str,
+    expected_moves: list[tuple[str, str]],
+    distance: float,
+) -> None:
+    result = flights[name, "lqr"]  # the scenario's controller, LQR-I as in Publication IV
+    m = summarize(result)
+    swarm = m.to_dict()["swarm"]
+    assert swarm["collisions"] == 0
+    assert swarm["collisions_healthy"] == 0
+    assert swarm["collisions_with_failed"] == 0
+    assert swarm["min_separation_m"] > swarm["collision_distance_m"]
+    moves = [e for e in result.events if e.kind == SLOT_MOVE]
+    ids = result.drone_ids
+    assert [(ids[e.drone], ids[parse_move(e, ids).slot_to]) for e in moves] == expected_moves
+    assert swarm["moves"] == {"count": len(expected_moves), "distance_m": pytest.approx(distance)}
+    assert 0.0 < swarm["reformation_time_s"] < 10.0
+    assert swarm["formation_error_after_m"] < FORMATION_ERROR_THRESHOLD
+    # The drone now in the leader's slot ends on the mission's last waypoint.
+    leader = ids.index(expected_moves[0][0]) if name == "leader-failure" else 0
+    np.testing.assert_allclose(result.positions[-1, leader], [6.0, 3.0, 4.0], atol=0.05)
+
+
+def test_the_failure_events_round_trip_through_a_result_file(
+    flights: dict[tuple[str, str], SimResult], tmp_path
+) -> None:
+    result = flights["leader-failure", "lqr"]
+    again = results.load(results.save(result, tmp_path / "r.nc"))
+    assert again.events == result.events
+    assert summarize(again).to_dict()["swarm"] == summarize(result).to_dict()["swarm"]
