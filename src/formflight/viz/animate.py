@@ -83,8 +83,8 @@ def animate_result(
     ax.tick_params(labelsize=7)
     for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
         axis.set_major_locator(MaxNLocator(4))  # tick labels are most of a frame's cost
-    edges = info.edges()
-    links = [ax.plot([], [], [], color="0.6", lw=0.8)[0] for _ in edges]
+    # One line per tree link; a frame shows the links of the tree flown at its time.
+    links = [ax.plot([], [], [], color="0.6", lw=0.8)[0] for _ in info.edges()]
     setpoints = ax.scatter(*sp[0].T, s=22, facecolors="none", edgecolors=colours, marker="s")
     drones = ax.scatter(*pos[0].T, s=18, color=colours, depthshade=False)
     failed = ax.plot([], [], [], "o", ms=9, mfc="none", mec="tab:red", mew=1.5)[0]
@@ -106,9 +106,10 @@ def animate_result(
         p = pos[k]
         drones._offsets3d = tuple(p.T)  # type: ignore[attr-defined]  # mplot3d's own update path
         setpoints._offsets3d = tuple(sp[k].T)  # type: ignore[attr-defined]
-        for line, (a, b) in zip(links, edges, strict=True):
-            line.set_data_3d(*p[[a, b]].T)
         now = t[k]
+        edges = info.edges(float(now))
+        for j, line in enumerate(links):
+            line.set_data_3d(*(p[edges[j]].T if j < len(edges) else ([], [], [])))
         f = (rotor_failed <= now) & ~(crashed <= now)
         failed.set_data_3d(*p[f].T)
         dead.set_data_3d(*p[crashed <= now].T)

@@ -22,6 +22,8 @@ from formflight.viz.runinfo import RunInfo
 # One colour and label per event kind, the same on every time axis.
 EVENT_STYLE = {
     "rotor_failure": ("tab:red", "rotor failure"),
+    "failure_detected": ("tab:orange", "failure detected"),
+    "slot_move": ("tab:blue", "slot move"),
     "touchdown": ("tab:green", "touchdown"),
     "crash": ("black", "crash"),
     "divergence": ("tab:purple", "divergence"),

@@ -44,7 +44,7 @@ def trajectories_figure(result: SimResult, info: RunInfo | None = None) -> Figur
     for k, shade in zip(snaps, np.linspace(0.35, 0.9, len(snaps)), strict=True):
         p = pos[k]
         ax.scatter(*p.T, color=colours, s=14, depthshade=False, edgecolors="k", linewidths=0.3)
-        for a, b in edges:
+        for a, b in info.edges(float(result.time[k])):
             ax.plot(*p[[a, b]].T, color=str(1.0 - shade), lw=0.9)
         top = np.nanargmax(p[:, 2]) if info.parent is None else int(np.argmin(info.depth))
         ax.text(*p[top] + [0.0, 0.0, 0.35], f"{result.time[k]:.0f} s", fontsize=8)
@@ -186,6 +186,81 @@ def thrust_figure(result: SimResult, info: RunInfo | None = None) -> Figure:
     return fig
 
 
+def reformation_figure(result: SimResult, info: RunInfo | None = None) -> Figure:
+    """Top view of the formation before the first rotor failure and at the end, moves drawn.
+
+    Positions are relative to the leader (or, if the leader is one of the
+    failed drones, to the mean of the drones that never failed), so the shape
+    is compared, not the swarm's travel. Needs a ``rotor_failure`` event.
+    """
+    info = info or run_info(result)
+    failures = [e for e in result.events if e.kind == "rotor_failure"]
+    if not failures:
+        raise ValueError("reformation_figure: the run has no rotor failure")
+    k0 = int(np.searchsorted(result.time, failures[0].time, side="right")) - 1
+    broken = np.zeros(result.n_drones, dtype=bool)
+    broken[[e.drone for e in failures if 0 <= e.drone < result.n_drones]] = True
+    leaders = np.flatnonzero(info.depth == 0) if info.parent is not None else np.array([0])
+    pos = result.positions
+
+    def shape(k: int) -> np.ndarray:
+        ref = pos[k, leaders[0]] if not broken[leaders[0]] else pos[k, ~broken].mean(axis=0)
+        return pos[k] - ref
+
+    before, after = shape(k0), shape(-1)
+    colours = drone_colours(result.n_drones)
+    fig = new_figure(7.5, 6.0)
+    ax = fig.add_subplot()
+    for a, b in info.edges(float(result.time[k0])):
+        ax.plot(*before[[a, b], :2].T, color="0.75", lw=2.5, zorder=1)
+    for a, b in info.edges(float(result.time[-1])):
+        ax.plot(*after[[a, b], :2].T, color="0.25", lw=0.9, zorder=1)
+    ax.scatter(*before[:, :2].T, s=90, facecolors="none", edgecolors="0.45", zorder=2)
+    ok = ~broken
+    ax.scatter(*after[ok, :2].T, s=40, color=colours[ok], edgecolors="k", lw=0.4, zorder=3)
+    ax.scatter(*before[broken, :2].T, s=110, marker="x", color="tab:red", lw=2.5, zorder=4)
+    moved = ok & (np.linalg.norm(after - before, axis=1) > 0.1)
+    for i in np.flatnonzero(moved):
+        ax.annotate(
+            "",
+            xy=after[i, :2],
+            xytext=before[i, :2],
+            arrowprops={"arrowstyle": "->", "color": colours[i], "lw": 1.6},
+            zorder=5,
+        )
+    for i, name in enumerate(result.drone_ids):
+        ax.annotate(name, before[i, :2], xytext=(6, 6), textcoords="offset points", fontsize=8)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x relative to the leader [m]")
+    ax.set_ylabel("y relative to the leader [m]")
+    ax.grid(alpha=0.3)
+    ax.legend(
+        handles=[
+            Line2D(
+                [],
+                [],
+                ls="",
+                marker="o",
+                mfc="none",
+                mec="0.45",
+                ms=9,
+                label=f"before ({result.time[k0]:.1f} s)",
+            ),
+            Line2D([], [], ls="-", color="0.75", lw=2.5, label="tree before"),
+            Line2D([], [], ls="-", color="0.25", lw=0.9, label="tree after"),
+            Line2D(
+                [], [], ls="", marker="o", color="0.3", label=f"after ({result.time[-1]:.1f} s)"
+            ),
+            Line2D([], [], ls="", marker="x", color="tab:red", mew=2.5, label="failed drone"),
+            Line2D([], [], color="0.3", marker=">", label=f"move ({int(moved.sum())} drones)"),
+        ],
+        fontsize=8,
+        loc="best",
+    )
+    ax.set_title(f"{_name(result)}: formation before and after the failure (top view)", fontsize=10)
+    return fig
+
+
 # File stem -> figure, in the order the report shows them.
 PLOTS: dict[str, Callable[[SimResult, RunInfo | None], Figure]] = {
     "trajectories": trajectories_figure,
@@ -210,10 +285,13 @@ def plot_result(result: SimResult, out_dir: str | Path, prefix: str = "") -> lis
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     info = run_info(result)
+    plots = dict(PLOTS)
+    if result.n_drones < 2:
+        del plots["separation"]  # one drone has no separation
+    if any(e.kind == "rotor_failure" for e in result.events):
+        plots["reformation"] = reformation_figure
     return [
-        save_png(make(result, info), out / f"{prefix}{name}.png")
-        for name, make in PLOTS.items()
-        if name != "separation" or result.n_drones >= 2  # one drone has no separation
+        save_png(make(result, info), out / f"{prefix}{name}.png") for name, make in plots.items()
     ]
 
 

@@ -13,10 +13,18 @@ import numpy as np
 from formflight.errors import ScenarioError
 from formflight.io.scenario import Scenario, parse_scenario
 from formflight.planning.hierarchy import tree_from_drones
+from formflight.planning.recovery import SLOT_MOVE, SlotMove, parse_move
 from formflight.simulation.result import Event, SimResult
 
 # Event kinds drawn as instants on time axes; wind is drawn as a span.
-INSTANT_KINDS = ("rotor_failure", "touchdown", "crash", "divergence")
+INSTANT_KINDS = (
+    "rotor_failure",
+    "failure_detected",
+    "slot_move",
+    "touchdown",
+    "crash",
+    "divergence",
+)
 
 
 @dataclass(frozen=True)
@@ -49,7 +57,12 @@ class RunInfo:
         default of ``metrics.summarize``).
     winds : tuple of WindSpan
     instants : tuple of Event
-        Failures, touchdowns, crashes and divergences, in time order.
+        Failures, detections, slot moves, touchdowns, crashes and divergences,
+        in time order.
+    slot_moves : tuple of (float, SlotMove)
+        When each drone moved into another slot, from the ``slot_move`` events.
+    failed_at : ndarray (N,)
+        Time of each drone's first rotor failure [s]; inf for none.
     """
 
     parent: np.ndarray | None
@@ -58,13 +71,31 @@ class RunInfo:
     collision_distance: float
     winds: tuple[WindSpan, ...]
     instants: tuple[Event, ...]
+    slot_moves: tuple[tuple[float, SlotMove], ...] = ()
+    failed_at: np.ndarray | None = None
 
-    def edges(self) -> np.ndarray:
-        """Parent-child index pairs ``(E, 2)`` of the tree; empty without a formation."""
+    def edges(self, time: float | None = None) -> np.ndarray:
+        """Parent-child drone index pairs ``(E, 2)`` of the tree flown at ``time`` [s].
+
+        Without ``time``, the tree of the scenario file. With it, the slot moves
+        made by then are applied (the tree's links join slots; a link is drawn
+        between the drones holding them) and drones whose rotor has failed lose
+        their links. Empty without a formation.
+        """
         if self.parent is None:
             return np.zeros((0, 2), dtype=np.int64)
+        n = self.parent.shape[0]
+        holder = np.arange(n)  # holder[s]: the drone in slot s (slots named at t = 0)
+        if time is not None:
+            for t, move in self.slot_moves:
+                if t <= time:
+                    holder[holder == move.drone] = -1
+                    holder[move.slot_to] = move.drone
+            if self.failed_at is not None:
+                holder[np.isin(holder, np.flatnonzero(self.failed_at <= time))] = -1
         child = np.flatnonzero(self.parent >= 0)
-        return np.stack([self.parent[child], child], axis=1)
+        pairs = np.stack([holder[self.parent[child]], holder[child]], axis=1)
+        return pairs[(pairs >= 0).all(axis=1)]
 
 
 def run_info(result: SimResult) -> RunInfo:
@@ -72,6 +103,17 @@ def run_info(result: SimResult) -> RunInfo:
     n = result.n_drones
     default_collision = 2.0 * max(q.drone_radius for q in result.plant)
     instants = tuple(e for e in result.events if e.kind in INSTANT_KINDS)
+    moves = []
+    for e in result.events:
+        if e.kind == SLOT_MOVE:
+            try:
+                moves.append((e.time, parse_move(e, result.drone_ids)))
+            except ValueError:  # a detail this version cannot read: no rewiring drawn
+                continue
+    failed = np.full(n, np.inf)
+    for e in result.events:
+        if e.kind == "rotor_failure" and 0 <= e.drone < n:
+            failed[e.drone] = min(failed[e.drone], e.time)
     scenario = _scenario(result)
     if scenario is None:
         # A result written by another version whose text no longer validates:
@@ -81,7 +123,9 @@ def run_info(result: SimResult) -> RunInfo:
             for e in result.events
             if e.kind == "wind"
         )
-        return RunInfo(None, np.zeros(n, dtype=int), None, default_collision, winds, instants)
+        return RunInfo(
+            None, np.zeros(n, dtype=int), None, default_collision, winds, instants, (), failed
+        )
     parent = depth = None
     if scenario.formation is not None:
         tree = tree_from_drones(scenario.drones, scenario.formation.coupling)
@@ -95,6 +139,8 @@ def run_info(result: SimResult) -> RunInfo:
         collision_distance=float(collision),
         winds=winds,
         instants=instants,
+        slot_moves=tuple(moves),
+        failed_at=failed,
     )
 
 
