@@ -215,21 +215,31 @@ def reformation_figure(result: SimResult, info: RunInfo | None = None) -> Figure
         ax.plot(*before[[a, b], :2].T, color="0.75", lw=2.5, zorder=1)
     for a, b in info.edges(float(result.time[-1])):
         ax.plot(*after[[a, b], :2].T, color="0.25", lw=0.9, zorder=1)
-    ax.scatter(*before[:, :2].T, s=90, facecolors="none", edgecolors="0.45", zorder=2)
+    ax.scatter(before[:, 0], before[:, 1], s=90, facecolors="none", edgecolors="0.45", zorder=2)
     ok = ~broken
-    ax.scatter(*after[ok, :2].T, s=40, color=colours[ok], edgecolors="k", lw=0.4, zorder=3)
-    ax.scatter(*before[broken, :2].T, s=110, marker="x", color="tab:red", lw=2.5, zorder=4)
+    ax.scatter(
+        after[ok, 0], after[ok, 1], s=40, color=colours[ok], edgecolors="k", lw=0.4, zorder=3
+    )
+    ax.scatter(
+        before[broken, 0], before[broken, 1], s=110, marker="x", color="tab:red", lw=2.5, zorder=4
+    )
     moved = ok & (np.linalg.norm(after - before, axis=1) > 0.1)
-    for i in np.flatnonzero(moved):
+    for m in np.flatnonzero(moved):
         ax.annotate(
             "",
-            xy=after[i, :2],
-            xytext=before[i, :2],
-            arrowprops={"arrowstyle": "->", "color": colours[i], "lw": 1.6},
+            xy=(after[m, 0], after[m, 1]),
+            xytext=(before[m, 0], before[m, 1]),
+            arrowprops={"arrowstyle": "->", "color": colours[m], "lw": 1.6},
             zorder=5,
         )
     for i, name in enumerate(result.drone_ids):
-        ax.annotate(name, before[i, :2], xytext=(6, 6), textcoords="offset points", fontsize=8)
+        ax.annotate(
+            name,
+            (before[i, 0], before[i, 1]),
+            xytext=(6, 6),
+            textcoords="offset points",
+            fontsize=8,
+        )
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x relative to the leader [m]")
     ax.set_ylabel("y relative to the leader [m]")
