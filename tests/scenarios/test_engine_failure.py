@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+from formflight.errors import ScenarioError
 from formflight.io import results
 from formflight.io.scenario import builtin_text, load_scenario, parse_scenario
 from formflight.metrics import summarize
@@ -96,3 +101,41 @@ def test_the_failure_events_round_trip_through_a_result_file(
     again = results.load(results.save(result, tmp_path / "r.nc"))
     assert again.events == result.events
     assert summarize(again).to_dict()["swarm"] == summarize(result).to_dict()["swarm"]
+
+
+@pytest.mark.parametrize(
+    ("line", "bad", "words"),
+    [
+        (
+            "latency = 0.2 ",
+            "latency = -0.1 ",
+            ["failure_detection.latency", "greater than or equal"],
+        ),
+        ("tilt = 0.6 ", "tilt = 2.0 ", ["failure_detection.tilt", "less than"]),
+        ("tilt = 0.6 ", "threshold = 1.0 ", ["failure_detection.threshold", "unknown key"]),
+    ],
+)
+def test_a_bad_detection_table_is_one_line_and_exit_2(
+    tmp_path: Path, line: str, bad: str, words: list[str]
+) -> None:
+    text = builtin_text("engine-failure")
+    assert text.count(line) == 1
+    text = text.replace(line, bad)
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    done = subprocess.run(
+        [sys.executable, "-m", "formflight", "validate", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in done.stderr
+    assert str(path) in lines[0] and all(w in lines[0] for w in words)
+
+
+def test_detection_needs_a_formation() -> None:
+    text = builtin_text("waypoints") + "\n[failure_detection]\nlatency = 0.1\n"
+    with pytest.raises(ScenarioError, match="failure_detection: needs a \\[formation\\]"):
+        parse_scenario(text, "<test>")
