@@ -21,9 +21,9 @@ to a centre.
     Cubic lattice, ``ceil(cbrt(count))`` nodes a side, filled row by row and
     layer by layer from the bottom.
 ``shell``
-    A Fibonacci lattice on a sphere whose radius gives each node the area of
-    a triangular lattice cell of side ``spacing``; its nearest-neighbour
-    distances are close to, not exactly, ``spacing``.
+    A Fibonacci lattice (golden-angle spiral) on a sphere whose radius puts
+    the closest pair exactly ``spacing`` apart; other neighbours are up to
+    about 10 % farther.
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ import math
 from collections.abc import Callable
 
 import numpy as np
+from scipy.spatial.distance import pdist
 
 from formflight.errors import FormflightError
 
@@ -90,17 +91,17 @@ def cube(count: int, spacing: float) -> np.ndarray:
 
 
 def shell(count: int, spacing: float) -> np.ndarray:
-    """Fibonacci lattice on a sphere, about ``spacing`` between neighbours; ``(count, 3)`` [m]."""
+    """Fibonacci lattice on a sphere, least neighbour distance ``spacing``; ``(count, 3)`` [m]."""
     _check(count, spacing)
     if count == 1:
         return np.zeros((1, 3))
-    # Sphere area shared out as triangular-lattice cells of side `spacing`.
-    radius = spacing * math.sqrt(count * math.sqrt(3.0) / (8.0 * math.pi))
     k = np.arange(count) + 0.5
     z = 1.0 - 2.0 * k / count
     r = np.sqrt(1.0 - z**2)
     angle = math.pi * (3.0 - math.sqrt(5.0)) * k
-    return _centred(np.column_stack([r * np.cos(angle), r * np.sin(angle), z]) * radius)
+    unit = np.column_stack([r * np.cos(angle), r * np.sin(angle), z])
+    # The radius that makes the closest pair exactly `spacing` apart.
+    return _centred(unit * (spacing / pdist(unit).min()))
 
 
 SHAPES: dict[str, Shape] = {

@@ -238,11 +238,37 @@ class LambdaRow:
         return _json_ready(dataclasses.asdict(self))
 
 
+def slot_counts(
+    warped: np.ndarray, slots: np.ndarray, assignment: np.ndarray, optimal: np.ndarray
+) -> tuple[int, int]:
+    """Drones on a shared nearest slot, and drones on another slot than the optimal one.
+
+    Parameters
+    ----------
+    warped : ndarray (n, d)
+        Warped drone positions [m], d the matched dimensions.
+    slots : ndarray (m, >= d)
+        Slots [m]; their first d coordinates are compared.
+    assignment, optimal : ndarray (n,) of int
+        The final and the distance-optimal slot of each drone.
+
+    Returns
+    -------
+    shared, wrong : int
+        Drones whose nearest slot is also another drone's nearest slot; drones
+        with ``assignment != optimal``.
+    """
+    w = np.asarray(warped, dtype=float)
+    nearest = np.argmin(cdist(w, np.asarray(slots, dtype=float)[:, : w.shape[1]]), axis=1)
+    shared = int(np.sum(np.bincount(nearest)[nearest] > 1))
+    return shared, int(np.sum(np.asarray(assignment) != np.asarray(optimal)))
+
+
 def lambda_row(inst: Instance, lam: float) -> LambdaRow:
     """Run TPS at ``lam`` on one instance and count shared and wrong slots."""
     match = match_tps(inst.survivors, inst.slots, lam=lam)
-    nearest = np.argmin(cdist(match.warped, inst.slots[:, : match.dims]), axis=1)
     best = assign(inst.survivors, inst.slots, "distance")
+    shared, wrong = slot_counts(match.warped, inst.slots, match.assignment, best)
     extra = (
         assignment_costs(inst.survivors, inst.slots, match.assignment).total_distance
         - assignment_costs(inst.survivors, inst.slots, best).total_distance
@@ -252,8 +278,8 @@ def lambda_row(inst: Instance, lam: float) -> LambdaRow:
         variation=inst.variation,
         lam=float(lam),
         n_drones=int(inst.survivors.shape[0]),
-        shared_slot=int(np.sum(np.bincount(nearest)[nearest] > 1)),
-        wrong_slot=int(np.sum(match.assignment != best)),
+        shared_slot=shared,
+        wrong_slot=wrong,
         extra_distance_m=float(extra),
     )
 
