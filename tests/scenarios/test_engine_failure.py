@@ -139,3 +139,13 @@ def test_detection_needs_a_formation() -> None:
     text = builtin_text("waypoints") + "\n[failure_detection]\nlatency = 0.1\n"
     with pytest.raises(ScenarioError, match="failure_detection: needs a \\[formation\\]"):
         parse_scenario(text, "<test>")
+
+
+@pytest.mark.parametrize("case", ["mismatch", "disturbance"])
+@pytest.mark.parametrize("name", ["engine-failure", "leader-failure"])
+def test_the_failure_cases_reform_without_a_collision(name: str, case: str) -> None:
+    swarm = summarize(run(load_scenario(name, case))).to_dict()["swarm"]
+    assert swarm["false_alarms"] == 0
+    assert swarm["collisions"] == 0
+    assert 0.0 < swarm["reformation_time_s"] < 10.0
+    assert swarm["formation_error_after_m"] < FORMATION_ERROR_THRESHOLD
