@@ -295,11 +295,13 @@ def bench_command(
     out.print(table)
 
 
-# Pictures of saved runs: the command bodies live in cli/viz.py.
+# Pictures of saved runs and the suite's report: the command bodies live in their modules.
+from formflight.cli import report as _report  # noqa: E402
 from formflight.cli import viz as _viz  # noqa: E402
 
 app.command("plot")(_viz.plot_command)
 app.command("animate")(_viz.animate_command)
+app.command("report")(_report.report_command)
 
 
 def _threads() -> int:

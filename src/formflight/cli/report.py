@@ -1,0 +1,41 @@
+"""The ``report`` command: run the thesis suite into an offline HTML report."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+
+def report_command(
+    out_dir: Annotated[Path, typer.Option("--out", help="Report folder; index.html goes here.")],
+    quick: Annotated[
+        bool, typer.Option(help="The short suite: fewer cases, smaller swarms, fewer frames.")
+    ] = False,
+) -> None:
+    """Run the thesis suite and write DIR/index.html with its tables, plots and animations."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from formflight.errors import FormflightError
+    from formflight.viz.report import build_report
+
+    if out_dir.exists() and not out_dir.is_dir():
+        raise FormflightError(f"{out_dir}: --out: exists and is not a folder")
+    with Progress(
+        TextColumn("report"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.description}"),
+        TimeElapsedColumn(),
+        console=Console(stderr=True),
+    ) as bar:
+        task = bar.add_task("starting", total=None)
+
+        def progress(label: str, done: int, total: int) -> None:
+            bar.update(task, description=label, completed=done, total=total)
+
+        path = build_report(out_dir, quick=quick, progress=progress)
+    sys.stdout.write(f"{path}\n")

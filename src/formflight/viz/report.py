@@ -1,0 +1,487 @@
+"""The thesis suite as one offline HTML report: ``build_report(out_dir)``.
+
+The report is a list of sections (:data:`SECTIONS`). Each section is a
+:class:`SectionSpec`: a title, how many progress steps it takes, and a
+``build`` function that runs its study, writes its pictures under the report
+folder and returns a :class:`Section` (an HTML fragment and the files it
+references, relatively). A new study plugs in by appending one spec.
+``index.html`` references its images and animations by relative paths inside
+the report folder, so the folder reads offline and can be moved as a whole.
+"""
+
+from __future__ import annotations
+
+import html
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from formflight.io.scenario import builtin_names, load_scenario
+from formflight.metrics import summarize
+from formflight.simulation.compare import THESIS_SMC_OVER_LQR, Run, settling_ratios
+from formflight.simulation.result import SimResult
+from formflight.viz.animate import animate_result, default_suffix
+from formflight.viz.figures import save_png
+from formflight.viz.plots import plot_result
+
+COMPARISON_SCENARIO = "hierarchical-formation"
+COMPARISON_CASES = ("nominal", "mismatch", "disturbance")
+CONTROLLERS = ("lqr", "smc")
+LANDING_SCENARIO = "moving-platform-landing"
+FAILURE_SCENARIOS = ("engine-failure", "leader-failure")
+# Frames of each animation: full and --quick.
+FRAMES = 100
+QUICK_FRAMES = 16
+
+
+@dataclass(frozen=True)
+class Section:
+    """One section of the report: an HTML fragment and the files it references."""
+
+    title: str
+    anchor: str
+    html: str
+    files: tuple[Path, ...] = ()
+
+
+@dataclass
+class ReportContext:
+    """What a section builder gets: where to write, how long a suite, and a progress tick."""
+
+    out_dir: Path
+    quick: bool
+    advance: Callable[[str], None] = field(default=lambda label: None)
+
+    def folder(self, name: str) -> Path:
+        """A sub-folder of the report for one section's files, created."""
+        path = self.out_dir / name
+        path.mkdir(parents=True, exist_ok=True)
+        return path
+
+    def rel(self, path: Path) -> str:
+        """``path`` relative to the report folder, as a URL path."""
+        return path.relative_to(self.out_dir).as_posix()
+
+
+@dataclass(frozen=True)
+class SectionSpec:
+    """A section of the report: ``steps(quick)`` progress ticks, then ``build(ctx)``."""
+
+    anchor: str
+    title: str
+    steps: Callable[[bool], int]
+    build: Callable[[ReportContext], Section]
+
+
+# ---------------------------------------------------------------- (a) comparison
+
+
+def _comparison_cases(quick: bool) -> tuple[str, ...]:
+    return COMPARISON_CASES[:1] if quick else COMPARISON_CASES
+
+
+def comparison_section(ctx: ReportContext) -> Section:
+    """LQR-I vs SMC-PD over the cases of ``hierarchical-formation`` (Publication II)."""
+    from formflight.simulation.run import run
+    from formflight.viz.studies import CONTROLLER_LABEL, settling_bars_figure
+
+    folder = ctx.folder("comparison")
+    cases = _comparison_cases(ctx.quick)
+    featured = ("disturbance" if "disturbance" in cases else cases[0], "smc")
+    runs: list[Run] = []
+    results: dict[tuple[str, str], SimResult] = {}
+    for case in cases:
+        for ctrl in CONTROLLERS:
+            result = run(load_scenario(COMPARISON_SCENARIO, case), controller=ctrl)
+            runs.append(Run(case, ctrl, summarize(result).to_dict()))
+            if (case, ctrl) == featured:  # keep one run's arrays for its plots, not all six
+                results[featured] = result
+            ctx.advance(f"{COMPARISON_SCENARIO} {case} {ctrl}")
+    kept = results[featured]
+    bars = save_png(settling_bars_figure(runs, COMPARISON_SCENARIO), folder / "settling.png")
+    plots = plot_result(kept, folder, prefix=f"{featured[0]}_{featured[1]}_")
+    ctx.advance("comparison plots")
+    anim = _animate(ctx, kept, folder / f"{featured[0]}_{featured[1]}")
+    ratios = settling_ratios(runs)
+
+    columns = {
+        "swarm settle [s]": "settling_time_s",
+        "mean settle [s]": "mean_settling_time_s",
+        "max overshoot [%]": "max_overshoot_pct",
+        "rms error [m]": "rms_error_m",
+        "min separation [m]": "min_separation_m",
+        "collisions": "collisions",
+        "rotor energy [J]": "rotor_energy_j",
+    }
+    table = _table(
+        ["case", "controller", *columns],
+        [
+            [r.case, CONTROLLER_LABEL.get(r.controller, r.controller)]
+            + [_fmt(r.metrics["swarm"].get(k)) for k in columns.values()]
+            for r in runs
+        ],
+    )
+    ratio_text = "; ".join(f"{case}: {_fmt(v)}" for case, v in ratios.items())
+    body = (
+        f"<p>Ten drones in a three-level tree fly <code>{COMPARISON_SCENARIO}</code> in the "
+        f"cases {', '.join(cases)}, once with each controller (nonlinear plant). Settling is "
+        "measured from the leader's last step, in the scenario's 2 % band.</p>"
+        + table
+        + f"<p>SMC-PD / LQR-I swarm settling time: {html.escape(ratio_text)} (the thesis "
+        f"reports {THESIS_SMC_OVER_LQR} for the nominal case, Publication II).</p>"
+        + _img(ctx, bars, "Swarm and mean per-drone settling time per case.")
+        + f"<h3>One run: {featured[0]} case, {CONTROLLER_LABEL[featured[1]]}</h3>"
+        + "".join(_img(ctx, p, _CAPTIONS.get(_stem(p), "")) for p in plots)
+        + _video(ctx, anim, "The run animated: drones (dots), setpoints (squares), tree links.")
+    )
+    return Section(
+        "Controller comparison (Publication II)", "comparison", body, (bars, *plots, anim)
+    )
+
+
+# ---------------------------------------------------------------- (b) reconfiguration
+
+
+def reconfiguration_section(ctx: ReportContext) -> Section:
+    """The multi-failure reconfiguration benchmark (Publication V), flown."""
+    from formflight.simulation import reconfigure_bench as rb
+    from formflight.viz.studies import assignment_figure, benchmark_bars_figure
+
+    folder = ctx.folder("reconfiguration")
+    swarms = rb.QUICK_SWARMS if ctx.quick else rb.SWARMS
+    rows = rb.benchmark(swarms)
+    ctx.advance("reconfiguration benchmark")
+    lam_rows = rb.lambda_study(swarms)
+    found = rb.findings(rows, lam_rows)
+    ctx.advance("TPS lambda study")
+    methods = list(dict.fromkeys(r.method for r in rows))
+    bars = save_png(benchmark_bars_figure(rows), folder / "benchmark.png")
+    # The assignment arrows of the largest planar swarm, both failure sets.
+    instances = rb.instances(swarms)
+    planar = [i for i in instances if float(np.ptp(i.positions[:, 2])) < 1e-9] or instances
+    largest = max(len(i.positions) for i in planar)
+    arrows = [
+        save_png(assignment_figure(i, methods), folder / f"assignment_{i.swarm}_{i.variation}.png")
+        for i in planar
+        if len(i.positions) == largest
+    ]
+    ctx.advance("reconfiguration plots")
+    columns = (
+        "swarm",
+        "variation",
+        "method",
+        "total_distance_m",
+        "max_distance_m",
+        "rotor_energy_j",
+        "energy_efficiency",
+        "reform_time_s",
+        "compute_time_s",
+        "min_separation_m",
+        "collisions",
+    )
+    table = _table(
+        [
+            "swarm",
+            "failures",
+            "method",
+            "total distance [m]",
+            "max distance [m]",
+            "rotor energy [J]",
+            "efficiency [m/kJ]",
+            "reform time [s]",
+            "compute [ms]",
+            "min separation [m]",
+            "collisions",
+        ],
+        [
+            [_fmt(getattr(r, c) * 1e3 if c == "compute_time_s" else getattr(r, c)) for c in columns]
+            for r in rows
+        ],
+    )
+    findings = _table(
+        ["finding (Publication V)", "holds here", "evidence"],
+        [[f.finding, "yes" if f.holds else "no", f.evidence] for f in found],
+    )
+    body = (
+        f"<p>{len(swarms)} leaderless swarms lose a clustered and a scattered set of drones; "
+        "the survivors take the slots of the same shape for their number by each method, "
+        "and every assignment is flown (synchronized minimum-jerk lines, LQR-I, nonlinear "
+        "plant). Distances are the planned moves; energies, times and separations are "
+        "measured on the flights; compute time is the assignment's wall time.</p>"
+        + _img(ctx, bars, "Per swarm and failure set: total distance, rotor energy, compute time.")
+        + "".join(
+            _img(ctx, p, "Failed drones, survivors, new slots and each method's assignment.")
+            for p in arrows
+        )
+        + table
+        + "<h3>Findings</h3>"
+        + findings
+    )
+    return Section(
+        "Multi-failure reconfiguration (Publication V)", "reconfiguration", body, (bars, *arrows)
+    )
+
+
+# ---------------------------------------------------------------- (c) landing, (d) failure
+
+
+def landing_section(ctx: ReportContext) -> Section:
+    """Soft landing on a moving platform (Publication III): a hook until the scenario exists.
+
+    When ``moving-platform-landing`` is a built-in scenario, it is flown and
+    shown with the run plots and the touchdown speeds; the altitude above the
+    deck needs the deck's motion in the result and is not drawn yet.
+    """
+    if LANDING_SCENARIO not in builtin_names():
+        ctx.advance("landing (not built)")
+        return Section(
+            "Soft landing on a moving platform (Publication III)",
+            "landing",
+            f"<p class='hook'>Not in this build: no built-in scenario "
+            f"<code>{LANDING_SCENARIO}</code> yet. This section (<code>viz.report."
+            "landing_section</code>) fills in once it exists.</p>",
+        )
+    from formflight.simulation.run import run
+    from formflight.viz.studies import touchdown_figure
+
+    folder = ctx.folder("landing")
+    result = run(load_scenario(LANDING_SCENARIO))
+    speeds = save_png(
+        touchdown_figure(result.drone_ids, result.touchdown_speed, "Touchdown speeds"),
+        folder / "touchdown_speeds.png",
+    )
+    plots = plot_result(result, folder)
+    ctx.advance(LANDING_SCENARIO)
+    body = (
+        _metrics_table(result)
+        + _img(ctx, speeds, "Vertical speed of each drone at touchdown.")
+        + "".join(_img(ctx, p, _CAPTIONS.get(_stem(p), "")) for p in plots)
+    )
+    return Section(
+        "Soft landing on a moving platform (Publication III)",
+        "landing",
+        body,
+        (speeds, *plots),
+    )
+
+
+def _failure_scenarios(quick: bool) -> tuple[str, ...]:
+    present = [s for s in FAILURE_SCENARIOS if s in builtin_names()]
+    return tuple(present[:1] if quick else present)
+
+
+def failure_section(ctx: ReportContext) -> Section:
+    """Engine failure in the hierarchy (Publication IV): detection and bottom-up reformation."""
+    from formflight.simulation.run import run
+
+    names = _failure_scenarios(ctx.quick)
+    if not names:
+        ctx.advance("engine failure (not built)")
+        return Section(
+            "Engine failure (Publication IV)",
+            "failure",
+            "<p class='hook'>Not in this build: no built-in scenario "
+            f"<code>{FAILURE_SCENARIOS[0]}</code> yet.</p>",
+        )
+    files: list[Path] = []
+    body = ""
+    for k, name in enumerate(names):
+        folder = ctx.folder(name)
+        result = run(load_scenario(name))
+        plots = plot_result(result, folder)
+        ctx.advance(name)
+        anim = _animate(ctx, result, folder / "animation") if k == 0 else None
+        order = sorted(plots, key=lambda p: _stem(p) != "reformation")  # reformation first
+        events = [e for e in result.events if e.kind in _FAILURE_EVENTS]
+        body += (
+            f"<h3><code>{html.escape(name)}</code>: {html.escape(_description(name))}</h3>"
+            + _table(
+                ["time [s]", "event", "drone", "detail"],
+                [[f"{e.time:.2f}", e.kind, _drone(result, e.drone), e.detail] for e in events],
+            )
+            + _metrics_table(result)
+            + "".join(_img(ctx, p, _CAPTIONS.get(_stem(p), "")) for p in order)
+            + (_video(ctx, anim, "Animated: the failed drone ringed red.") if anim else "")
+        )
+        files += [*plots, *([anim] if anim else [])]
+    return Section("Engine failure (Publication IV)", "failure", body, tuple(files))
+
+
+SECTIONS: list[SectionSpec] = [
+    SectionSpec(
+        "comparison",
+        "Controller comparison",
+        lambda quick: len(_comparison_cases(quick)) * len(CONTROLLERS) + 2,
+        comparison_section,
+    ),
+    SectionSpec("landing", "Moving-platform landing", lambda quick: 1, landing_section),
+    SectionSpec(
+        "failure",
+        "Engine failure",
+        # A run and its plots per scenario, and one animation; one step if none exists yet.
+        lambda quick: len(_failure_scenarios(quick)) + 1 if _failure_scenarios(quick) else 1,
+        failure_section,
+    ),
+    SectionSpec("reconfiguration", "Reconfiguration", lambda quick: 3, reconfiguration_section),
+]
+
+
+def build_report(
+    out_dir: str | Path,
+    quick: bool = False,
+    progress: Callable[[str, int, int], None] | None = None,
+    sections: Sequence[SectionSpec] | None = None,
+) -> Path:
+    """Run the suite and write ``out_dir/index.html``; returns its path.
+
+    Parameters
+    ----------
+    out_dir : path
+        The report folder, created; the pictures go in sub-folders of it.
+    quick : bool
+        The short suite (fewer cases, smaller swarms, fewer frames), for tests.
+    progress : callable, optional
+        ``progress(label, done, total)`` after each step.
+    sections : sequence of SectionSpec, optional
+        Default :data:`SECTIONS`.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    specs = list(SECTIONS if sections is None else sections)
+    total = sum(s.steps(quick) for s in specs) + 1
+    done = 0
+
+    def advance(label: str) -> None:
+        nonlocal done
+        done = min(done + 1, total - 1)
+        if progress is not None:
+            progress(label, done, total)
+
+    ctx = ReportContext(out, quick, advance)
+    start = time.perf_counter()
+    built = [spec.build(ctx) for spec in specs]
+    page = _page(built, quick, time.perf_counter() - start)
+    path = out / "index.html"
+    tmp = out / f".index.html.{os.getpid()}.tmp"
+    tmp.write_text(page, encoding="utf-8")
+    os.replace(tmp, path)
+    if progress is not None:
+        progress("index.html", total, total)
+    return path
+
+
+# ---------------------------------------------------------------- HTML
+
+
+_CAPTIONS = {
+    "trajectories": "3D trajectories; dots and grey links: the formation at four instants.",
+    "position": "Position (solid) and setpoint (dashed) per axis for the leader and a few "
+    "followers; shaded: wind; dotted: events.",
+    "tracking_error": "Distance of each drone from its setpoint.",
+    "separation": "Least distance between any two drones, against the safe travel distance "
+    "and the collision distance.",
+    "rotor_thrusts": "Delivered rotor thrusts and their limits.",
+    "reformation": "The formation (relative to the leader) at the failure and at the end; "
+    "arrows: slot moves; thick grey: the tree before, thin dark: the tree after.",
+}
+_FAILURE_EVENTS = ("rotor_failure", "failure_detected", "slot_move", "crash", "divergence")
+
+_STYLE = """
+body { font-family: sans-serif; max-width: 1100px; margin: 2em auto; color: #222; }
+h1 { margin-bottom: 0.2em; } h2 { border-bottom: 1px solid #ccc; margin-top: 2em; }
+table { border-collapse: collapse; font-size: 0.85em; margin: 1em 0; }
+th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: right; }
+th { background: #f0f0f0; } td:first-child, th:first-child { text-align: left; }
+figure { margin: 1.5em 0; } figure img, figure video { max-width: 100%; }
+figcaption { font-size: 0.85em; color: #555; } .hook { color: #8a5a00; }
+nav a { margin-right: 1em; }
+"""
+
+
+def _page(sections: list[Section], quick: bool, seconds: float) -> str:
+    from formflight import __version__
+
+    nav = "".join(f"<a href='#{s.anchor}'>{html.escape(s.title)}</a>" for s in sections)
+    parts = "".join(
+        f"<section id='{s.anchor}'><h2>{html.escape(s.title)}</h2>{s.html}</section>"
+        for s in sections
+    )
+    suite = "the short suite (<code>--quick</code>)" if quick else "the full suite"
+    return (
+        "<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
+        "<title>formflight: the thesis suite</title>"
+        f"<style>{_STYLE}</style></head><body>"
+        "<h1>formflight: the thesis suite</h1>"
+        f"<p>formflight {html.escape(__version__)}, {suite}, built in {seconds:.0f} s. "
+        "Every number below was measured on these runs; what each plot shows is in "
+        "<code>docs/report.md</code>.</p>"
+        f"<nav>{nav}</nav>{parts}</body></html>\n"
+    )
+
+
+def _img(ctx: ReportContext, path: Path, caption: str) -> str:
+    return (
+        f"<figure><img src='{html.escape(ctx.rel(path))}' alt='{html.escape(_stem(path))}'>"
+        f"<figcaption>{html.escape(caption)}</figcaption></figure>"
+    )
+
+
+def _video(ctx: ReportContext, path: Path, caption: str) -> str:
+    src = html.escape(ctx.rel(path))
+    tag = (
+        f"<video src='{src}' controls loop muted autoplay></video>"
+        if path.suffix == ".mp4"
+        else f"<img src='{src}' alt='animation'>"
+    )
+    return f"<figure>{tag}<figcaption>{html.escape(caption)}</figcaption></figure>"
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    head = "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
+    body = "".join(
+        "<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in row) + "</tr>" for row in rows
+    )
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _metrics_table(result: SimResult) -> str:
+    swarm = summarize(result).to_dict()["swarm"]
+    return _table(["swarm metric", "value"], [[k, _fmt(v)] for k, v in swarm.items()])
+
+
+def _animate(ctx: ReportContext, result: SimResult, stem: Path) -> Path:
+    frames = QUICK_FRAMES if ctx.quick else FRAMES
+    path = animate_result(result, stem.with_suffix(default_suffix()), max_frames=frames)
+    ctx.advance(f"animation {path.name}")
+    return path
+
+
+def _description(name: str) -> str:
+    return load_scenario(name).description
+
+
+def _drone(result: SimResult, index: int) -> str:
+    return result.drone_ids[index] if 0 <= index < result.n_drones else "-"
+
+
+def _stem(path: Path) -> str:
+    """The plot kind of a file written by ``plot_result`` (its prefix dropped)."""
+    for kind in _CAPTIONS:
+        if path.stem.endswith(kind):
+            return kind
+    return path.stem
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.3g}"
+    if isinstance(v, dict):
+        return ", ".join(f"{k}: {_fmt(x)}" for k, x in v.items())
+    return str(v)
