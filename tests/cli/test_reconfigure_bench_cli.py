@@ -26,6 +26,9 @@ def test_json(small: None) -> None:
     assert len(out["results"]) == 2 * 4
     for row in out["results"]:
         assert list(row) == FIELDS
+    assert [(p["variation"], p["method"]) for p in out["plans"]] == [
+        (r["variation"], r["method"]) for r in out["results"]
+    ]
     assert {r["lam"] for r in out["lambda_study"]} == set(rb.LAMBDAS)
     assert all(isinstance(f["holds"], bool) and f["evidence"] for f in out["findings"])
 

@@ -65,8 +65,13 @@ def test_new_formation_is_the_shape_for_the_survivors_at_the_centroid() -> None:
 
 
 @pytest.fixture(scope="module")
-def rows() -> list[rb.BenchmarkRow]:
-    return rb.benchmark(SMALL)
+def runs() -> list[rb.BenchmarkRun]:
+    return rb.fly_benchmark(SMALL)
+
+
+@pytest.fixture(scope="module")
+def rows(runs: list[rb.BenchmarkRun]) -> list[rb.BenchmarkRow]:
+    return [run.row for run in runs]
 
 
 def test_rows_have_every_field(rows: list[rb.BenchmarkRow]) -> None:
@@ -93,6 +98,22 @@ def test_row_distances_are_the_assignments(rows: list[rb.BenchmarkRow]) -> None:
             )
             assert r.total_distance_m == pytest.approx(c.total_distance)
             assert r.max_distance_m == pytest.approx(c.max_distance)
+
+
+def test_plans_report_the_exact_separation_of_their_lines(runs: list[rb.BenchmarkRun]) -> None:
+    for inst in rb.instances(SMALL):
+        for run in (r for r in runs if r.row.variation == inst.variation):
+            if run.row.method == "tps":
+                continue
+            goals = inst.slots[assign(inst.survivors, inst.slots, run.row.method)]
+            i, j = np.triu_indices(len(goals), k=1)
+            s = np.linspace(0, 1, 20001)[:, None, None]
+            path = inst.survivors + s * (goals - inst.survivors)  # shared progress
+            dense = np.linalg.norm(path[:, i] - path[:, j], axis=-1).min()
+            assert run.plan.planned_min_separation_m <= dense + 1e-12
+            assert run.plan.planned_min_separation_m >= dense - 1e-3
+            # No two drones touch in flight (collision distance: twice the 0.3 m radius).
+            assert run.row.min_separation_m > 0.6 and run.row.collisions == 0
 
 
 def test_slot_counts_by_hand() -> None:

@@ -32,12 +32,14 @@ COLUMNS = {
 def reconfigure_benchmark(out: Console, as_json: bool, quick: bool, seed: int) -> None:
     """Run the benchmark and the lambda study, check the findings, print them."""
     swarms = rb.QUICK_SWARMS if quick else rb.SWARMS
-    rows = rb.benchmark(swarms, seed=seed)
+    runs = rb.fly_benchmark(swarms, seed=seed)
+    rows = [run.row for run in runs]
     lam_rows = rb.lambda_study(swarms, seed=seed)
     found = rb.findings(rows, lam_rows)
     if as_json:
         payload = {
             "results": [r.to_dict() for r in rows],
+            "plans": [run.plan.to_dict() for run in runs],
             "lambda_study": [r.to_dict() for r in lam_rows],
             "findings": [f.to_dict() for f in found],
         }
@@ -53,6 +55,14 @@ def reconfigure_benchmark(out: Console, as_json: bool, quick: bool, seed: int) -
         d["compute_time_s"] = r.compute_time_s * 1e3
         table.add_row(*(_fmt(d[k]) for k in COLUMNS))
     out.print(table)
+    planned = min(run.plan.planned_min_separation_m for run in runs)
+    capt = sum(run.plan.capt_condition_holds for run in runs if run.row.method == "capt")
+    n_capt = sum(run.row.method == "capt" for run in runs)
+    out.print(
+        f"least planned separation (exact, synchronized lines): {planned:.3g} m; "
+        f"CAPT separation condition held in {capt}/{n_capt} CAPT plans",
+        markup=False,
+    )
     lam_table = Table(title="TPS lambda study: drones on a shared slot / on a wrong slot")
     lams = sorted({r.lam for r in lam_rows})
     lam_table.add_column("swarm")

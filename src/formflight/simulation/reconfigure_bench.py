@@ -24,8 +24,15 @@ from typing import Any
 import numpy as np
 from scipy.spatial.distance import cdist
 
+from formflight.dynamics.params import QuadParams
 from formflight.errors import FormflightError
-from formflight.planning.reconfigure import METHODS, assign, assignment_costs, match_tps
+from formflight.planning.reconfigure import (
+    METHODS,
+    assign,
+    assignment_costs,
+    capt_separation_ok,
+    match_tps,
+)
 from formflight.planning.shapes import formation
 from formflight.planning.trajectories import plan_transition
 from formflight.simulation.reconfiguration import HOLD, fly_transition
@@ -151,13 +158,45 @@ class BenchmarkRow:
         return _json_ready(dataclasses.asdict(self))
 
 
-def benchmark(
+@dataclass(frozen=True)
+class PlanRow:
+    """What the plan of one benchmark flight predicted, beside its row.
+
+    Attributes
+    ----------
+    planned_min_separation_m : float
+        Least pairwise distance along the planned lines, exact [m].
+    capt_condition_holds : bool
+        Whether starts and goals meet Turpin et al.'s separation condition
+        (``planning.reconfigure.capt_separation_ok``).
+    """
+
+    swarm: str
+    variation: str
+    method: str
+    planned_min_separation_m: float
+    capt_condition_holds: bool
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict for JSON, NaN and inf as None."""
+        return _json_ready(dataclasses.asdict(self))
+
+
+@dataclass(frozen=True)
+class BenchmarkRun:
+    """One benchmark flight: its row and its plan's prediction."""
+
+    row: BenchmarkRow
+    plan: PlanRow
+
+
+def fly_benchmark(
     swarms: Sequence[Swarm] = SWARMS,
     methods: Sequence[str] = METHODS,
     seed: int = 0,
     dt_log: float = 0.02,
-) -> list[BenchmarkRow]:
-    """Assign and fly every instance with every method; one row per flight.
+) -> list[BenchmarkRun]:
+    """Assign and fly every instance with every method; one run per flight.
 
     Parameters
     ----------
@@ -172,14 +211,15 @@ def benchmark(
 
     Returns
     -------
-    list of BenchmarkRow
+    list of BenchmarkRun
         In the order swarm, variation, method.
     """
     # Compute times should not include first-call costs (imports, caches): warm up each method.
     warm = formation("cube", 12, SPACING, np.zeros(3))
     for method in methods:
         assign(warm[:10], warm, method)  # type: ignore[arg-type]
-    rows = []
+    radius = QuadParams().drone_radius
+    runs = []
     for inst in instances(swarms, seed):
         for method in methods:
             t0 = time.perf_counter()
@@ -191,23 +231,39 @@ def benchmark(
             )
             flight = fly_transition(moves, dt_log=dt_log, name=f"{inst.swarm}-{inst.variation}")
             m = flight.metrics
-            rows.append(
-                BenchmarkRow(
-                    swarm=inst.swarm,
-                    variation=inst.variation,
-                    method=method,
-                    total_distance_m=costs.total_distance,
-                    max_distance_m=costs.max_distance,
-                    kinetic_energy_j=m.kinetic_energy_j,
-                    rotor_energy_j=m.rotor_energy_j,
-                    energy_efficiency=m.energy_efficiency,
-                    reform_time_s=m.reform_time_s,
-                    compute_time_s=compute,
-                    min_separation_m=m.min_separation_m,
-                    collisions=m.collisions,
-                )
+            row = BenchmarkRow(
+                swarm=inst.swarm,
+                variation=inst.variation,
+                method=method,
+                total_distance_m=costs.total_distance,
+                max_distance_m=costs.max_distance,
+                kinetic_energy_j=m.kinetic_energy_j,
+                rotor_energy_j=m.rotor_energy_j,
+                energy_efficiency=m.energy_efficiency,
+                reform_time_s=m.reform_time_s,
+                compute_time_s=compute,
+                min_separation_m=m.min_separation_m,
+                collisions=m.collisions,
             )
-    return rows
+            plan = PlanRow(
+                swarm=inst.swarm,
+                variation=inst.variation,
+                method=method,
+                planned_min_separation_m=flight.planned.min_distance,
+                capt_condition_holds=capt_separation_ok(inst.survivors, inst.slots, slot, radius),
+            )
+            runs.append(BenchmarkRun(row, plan))
+    return runs
+
+
+def benchmark(
+    swarms: Sequence[Swarm] = SWARMS,
+    methods: Sequence[str] = METHODS,
+    seed: int = 0,
+    dt_log: float = 0.02,
+) -> list[BenchmarkRow]:
+    """The rows of :func:`fly_benchmark` (same arguments), one per flight."""
+    return [run.row for run in fly_benchmark(swarms, methods, seed, dt_log)]
 
 
 @dataclass(frozen=True)
