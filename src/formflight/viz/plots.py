@@ -189,9 +189,10 @@ def thrust_figure(result: SimResult, info: RunInfo | None = None) -> Figure:
 def reformation_figure(result: SimResult, info: RunInfo | None = None) -> Figure:
     """Top view of the formation before the first rotor failure and at the end, moves drawn.
 
-    Positions are relative to the leader (or, if the leader is one of the
-    failed drones, to the mean of the drones that never failed), so the shape
-    is compared, not the swarm's travel. Needs a ``rotor_failure`` event.
+    Positions are relative to the drone in the leader's slot at each instant
+    (the promoted drone after a leader failure; the mean of the drones that
+    never failed if that slot is empty), so the shape is compared, not the
+    swarm's travel. Needs a ``rotor_failure`` event.
     """
     info = info or run_info(result)
     failures = [e for e in result.events if e.kind == "rotor_failure"]
@@ -200,14 +201,16 @@ def reformation_figure(result: SimResult, info: RunInfo | None = None) -> Figure
     k0 = int(np.searchsorted(result.time, failures[0].time, side="right")) - 1
     broken = np.zeros(result.n_drones, dtype=bool)
     broken[[e.drone for e in failures if 0 <= e.drone < result.n_drones]] = True
-    leaders = np.flatnonzero(info.depth == 0) if info.parent is not None else np.array([0])
+    root = int(np.argmin(info.depth))
     pos = result.positions
 
     def shape(k: int) -> np.ndarray:
-        ref = pos[k, leaders[0]] if not broken[leaders[0]] else pos[k, ~broken].mean(axis=0)
+        # Just before the failure every slot is still held by its t = 0 drone.
+        leader = root if k == k0 else int(info.holders(float(result.time[k]))[root])
+        ref = pos[k, leader] if leader >= 0 else pos[k, ~broken].mean(axis=0)
         return pos[k] - ref
 
-    before, after = shape(k0), shape(-1)
+    before, after = shape(k0), shape(len(result.time) - 1)
     colours = drone_colours(result.n_drones)
     fig = new_figure(7.5, 6.0)
     ax = fig.add_subplot()

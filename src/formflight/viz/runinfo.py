@@ -84,18 +84,26 @@ class RunInfo:
         """
         if self.parent is None:
             return np.zeros((0, 2), dtype=np.int64)
-        n = self.parent.shape[0]
-        holder = np.arange(n)  # holder[s]: the drone in slot s (slots named at t = 0)
-        if time is not None:
-            for t, move in self.slot_moves:
-                if t <= time:
-                    holder[holder == move.drone] = -1
-                    holder[move.slot_to] = move.drone
-            if self.failed_at is not None:
-                holder[np.isin(holder, np.flatnonzero(self.failed_at <= time))] = -1
+        holder = np.arange(self.parent.shape[0]) if time is None else self.holders(time)
         child = np.flatnonzero(self.parent >= 0)
         pairs = np.stack([holder[self.parent[child]], holder[child]], axis=1)
         return pairs[(pairs >= 0).all(axis=1)]
+
+    def holders(self, time: float) -> np.ndarray:
+        """The drone in each slot at ``time`` ``(N,)``, -1 for an empty slot.
+
+        Slots are named by the drone that held them at t = 0; the slot moves made
+        by ``time`` are applied, and a drone whose rotor has failed holds none.
+        """
+        n = self.depth.shape[0]
+        holder = np.arange(n)
+        for t, move in self.slot_moves:
+            if t <= time:
+                holder[holder == move.drone] = -1
+                holder[move.slot_to] = move.drone
+        if self.failed_at is not None:
+            holder[np.isin(holder, np.flatnonzero(self.failed_at <= time))] = -1
+        return holder
 
 
 def run_info(result: SimResult) -> RunInfo:

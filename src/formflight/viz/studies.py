@@ -57,8 +57,19 @@ def settling_bars_figure(runs: Sequence[Run], scenario: str) -> Figure:
                 label=CONTROLLER_LABEL.get(ctrl, ctrl),
                 color=CONTROLLER_COLOUR.get(ctrl),
             )
-            labels = ["never settled" if v is None else f"{v:.2f}" for v in values]
-            ax.bar_label(bars, labels=labels, fontsize=7, padding=2)
+            ax.bar_label(bars, labels=[_label(v) for v in values], fontsize=7, padding=2)
+            for p, v in zip(pos, values, strict=True):
+                if v is None:  # no bar to label: say so where it would stand
+                    ax.text(
+                        p,
+                        0.2,
+                        "never settled",
+                        rotation=90,
+                        ha="center",
+                        va="bottom",
+                        fontsize=8,
+                        color=CONTROLLER_COLOUR.get(ctrl),
+                    )
         ax.set_xticks(x, cases)
         ax.set_xlabel("case")
         ax.set_title(what, fontsize=10)
@@ -67,6 +78,10 @@ def settling_bars_figure(runs: Sequence[Run], scenario: str) -> Figure:
     axes[0].legend(fontsize=8)
     fig.suptitle(f"{scenario}: settling time (2 % band), LQR-I vs SMC-PD", fontsize=11)
     return fig
+
+
+def _label(v: float | None) -> str:
+    return "" if v is None else f"{v:.2f}"
 
 
 def benchmark_bars_figure(rows: Sequence[BenchmarkRow]) -> Figure:
