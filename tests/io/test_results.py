@@ -35,7 +35,8 @@ def test_round_trip(tmp_path: Path) -> None:
     back = load(path)
     for name in ("time", "states", "setpoints", "inputs", "rotor_thrusts", "status"):
         np.testing.assert_array_equal(getattr(back, name), getattr(res, name))
-    np.testing.assert_array_equal(back.touchdown_speed, res.touchdown_speed)
+    for name in ("touchdown_speed", "touchdown_horizontal_speed", "touchdown_position", "on_deck"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(res, name))
     assert back.drone_ids == ("a", "b")
     assert back.plant == res.plant
     assert back.events == res.events

@@ -156,7 +156,28 @@ def test_divergence_stops_or_crashes_as_the_scenario_says() -> None:
         run(parse_scenario(scenario_text(drone, duration=3.0) + fail))
     res = run(parse_scenario(scenario_text(drone, duration=3.0, on_divergence="crash") + fail))
     assert res.status[0] == K.CRASHED
-    assert [e.kind for e in res.events] == ["rotor_failure", "rotor_failure", "divergence"]
+    assert [e.kind for e in res.events] == ["rotor_failure", "rotor_failure", "motor_cut", "crash"]
+
+
+def test_a_drone_whose_motors_are_cut_falls_ballistically_to_the_ground() -> None:
+    # Two engines out: it flips, the failsafe cuts the motors, and from then on
+    # it is a point mass under gravity. Fit the parabola to two logged samples
+    # after the cut and predict the impact time and speed from it.
+    drone = _drone("a", (0.0, 0.0, 5.0), (0.0, 0.0, 5.0))
+    fail = _rotor_failures("a", 0.2, (1, 2))
+    res = run(parse_scenario(scenario_text(drone, duration=3.0, on_divergence="crash") + fail))
+    cut = next(e.time for e in res.events if e.kind == "motor_cut")
+    after = np.flatnonzero(res.time > cut + 0.02)[:2]
+    (t1, t2), (z1, z2) = res.time[after], res.positions[after, 0, 2]
+    vz1 = (z2 - z1) / (t2 - t1) + 0.5 * G * (t2 - t1)  # world vertical speed at t1
+    t_hit = t1 + (vz1 + math.sqrt(vz1**2 + 2 * G * z1)) / G
+    assert res.touchdown_time[0] == pytest.approx(t_hit, abs=1.5e-3)  # one physics step
+    assert res.touchdown_speed[0] == pytest.approx(math.sqrt(vz1**2 + 2 * G * z1), rel=2e-3)
+    # x and y move at constant speed while it falls, and it lies still once down.
+    falling = (res.time > cut) & (res.time < res.touchdown_time[0])
+    xy = res.positions[falling, 0, :2]
+    np.testing.assert_allclose(np.diff(xy, 2, axis=0), 0.0, atol=1e-9)
+    assert np.all(res.positions[res.time > t_hit + 0.01, 0, 2] == 0.0)
 
 
 def test_one_engine_out_spins_and_falls() -> None:
@@ -209,3 +230,42 @@ def test_logs_have_the_documented_shapes() -> None:
     # Rotor thrusts stay within their limits and produce the logged wrench.
     assert res.rotor_thrusts.min() >= 0.0 and res.rotor_thrusts.max() <= 4.0
     np.testing.assert_allclose(res.inputs[..., L.T], res.rotor_thrusts.sum(axis=-1), atol=1e-12)
+
+
+def test_touchdown_on_a_moving_deck_is_measured_against_it_and_the_drone_rides_it() -> None:
+    # The drone sinks slowly in place; the deck slides under it and heaves. The
+    # contact speed is relative to the deck, and once down the drone moves
+    # exactly with the deck at the offset where it touched.
+    deck = """
+    [deck]
+    position = [0.0, 0.0, 0.5]
+    velocity = [0.2, 0.0]
+    size = [6.0, 4.0]
+    heave = { amplitude = 0.05, frequency = 0.5 }
+    """
+    drone = """
+    [[drones.list]]
+    id = "a"
+    initial_position = [0.5, 0.3, 1.2]
+    waypoints = [{ time = 0.5, position = [0.5, 0.3, 0.2] }]
+    """
+    sc = make_scenario(drone, duration=8.0, extra=deck)
+    res = run(sc)
+    assert sc.deck is not None
+    assert res.status[0] == K.LANDED and bool(res.on_deck[0])
+    t_c = res.touchdown_time[0]
+    centre = sc.deck.state(t_c)
+    assert res.touchdown_position is not None
+    # It touched where it hovered, seen from the deck centre at that time.
+    np.testing.assert_allclose(res.touchdown_position[0], [0.5, 0.3] - centre[:2], atol=0.02)
+    later = res.time > t_c + 0.01
+    carried = sc.deck.state(res.time[later])
+    offset = res.touchdown_position[0]
+    np.testing.assert_allclose(res.positions[later, 0, :2], carried[:, :2] + offset)
+    np.testing.assert_allclose(res.positions[later, 0, 2], carried[:, 2])
+    # The closing speed is the drone's sink rate plus the deck's rise rate at contact.
+    before = np.flatnonzero(res.time < t_c)[-2:]
+    sink = -np.diff(res.positions[before, 0, 2])[0] / np.diff(res.time[before])[0]
+    assert res.touchdown_speed[0] == pytest.approx(sink + centre[5], abs=0.03)
+    assert res.touchdown_horizontal_speed is not None
+    assert res.touchdown_horizontal_speed[0] == pytest.approx(0.2, abs=0.03)

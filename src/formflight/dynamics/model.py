@@ -185,11 +185,33 @@ def state_derivative(
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline="always")
-def world_vertical_speed(x: np.ndarray) -> float:
-    """dz/dt of eq. (5) for one drone [m/s, up positive]."""
-    th, ph = x[L.THETA], x[L.PHI]
-    return (
-        x[L.VX] * math.sin(th)
-        - x[L.VY] * math.cos(th) * math.sin(ph)
-        - x[L.VZ] * math.cos(th) * math.cos(ph)
-    )
+def fill_rotation(x: np.ndarray, r: np.ndarray) -> None:
+    """Body-to-world rotation of eq. (5) at state x into ``r`` (3, 3) (z up, body z down)."""
+    sth, cth = math.sin(x[L.THETA]), math.cos(x[L.THETA])
+    sph, cph = math.sin(x[L.PHI]), math.cos(x[L.PHI])
+    sps, cps = math.sin(x[L.PSI]), math.cos(x[L.PSI])
+    r[0, 0] = cps * cth
+    r[0, 1] = -sps * cph + cps * sth * sph
+    r[0, 2] = sps * sph + cps * sth * cph
+    r[1, 0] = sps * cth
+    r[1, 1] = cps * cph + sps * sth * sph
+    r[1, 2] = -cps * sph + sps * sth * cph
+    r[2, 0] = sth
+    r[2, 1] = -cth * sph
+    r[2, 2] = -cth * cph
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+def world_velocity(x: np.ndarray, r: np.ndarray, out: np.ndarray) -> None:
+    """World velocity (eq. 5) of state x into ``out`` (3,); ``r`` (3, 3) is scratch."""
+    fill_rotation(x, r)
+    for a in range(3):
+        out[a] = r[a, 0] * x[L.VX] + r[a, 1] * x[L.VY] + r[a, 2] * x[L.VZ]
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+def set_world_velocity(x: np.ndarray, v: np.ndarray, r: np.ndarray) -> None:
+    """Set x's body velocities so that its world velocity (eq. 5) is ``v`` (3,)."""
+    fill_rotation(x, r)
+    for b in range(3):
+        x[L.VX + b] = r[0, b] * v[0] + r[1, b] * v[1] + r[2, b] * v[2]

@@ -31,6 +31,7 @@ def to_dataset(result: SimResult) -> xr.Dataset:
     drone = list(result.drone_ids)
     plant = np.array([[getattr(p, k) for k in _PARAMS] for p in result.plant])
     ev = result.events
+    n = result.n_drones
     ds = xr.Dataset(
         {
             "states": (("time", "drone", "state"), result.states, {"units": "see state_units"}),
@@ -44,6 +45,20 @@ def to_dataset(result: SimResult) -> xr.Dataset:
             "status": (("drone",), result.status.astype(np.int32)),
             "touchdown_time": (("drone",), result.touchdown_time, {"units": "s"}),
             "touchdown_speed": (("drone",), result.touchdown_speed, {"units": "m/s"}),
+            "touchdown_horizontal_speed": (
+                ("drone",),
+                _or_nan(result.touchdown_horizontal_speed, (n,)),
+                {"units": "m/s"},
+            ),
+            "touchdown_position": (
+                ("drone", "xy"),
+                _or_nan(result.touchdown_position, (n, 2)),
+                {"units": "m", "frame": "deck centre on the deck, else world"},
+            ),
+            "on_deck": (
+                ("drone",),
+                np.zeros(n, np.int8) if result.on_deck is None else result.on_deck.astype(np.int8),
+            ),
             "plant": (("drone", "param"), plant),
             "event_time": (("event",), np.array([e.time for e in ev], dtype=float), {"units": "s"}),
             "event_kind": (("event",), np.array([e.kind for e in ev], dtype=object)),
@@ -141,7 +156,14 @@ def load(path: str | Path) -> SimResult:
         version=str(ds.attrs["formflight_version"]),
         case=str(ds.attrs.get("case", "nominal")),
         step_time=_optional_float(ds.attrs.get("step_time", np.nan)),
+        touchdown_horizontal_speed=ds["touchdown_horizontal_speed"].values,
+        touchdown_position=ds["touchdown_position"].values,
+        on_deck=ds["on_deck"].values.astype(bool),
     )
+
+
+def _or_nan(values: np.ndarray | None, shape: tuple[int, ...]) -> np.ndarray:
+    return np.full(shape, np.nan) if values is None else np.asarray(values, dtype=float)
 
 
 def _optional_float(value: object) -> float | None:

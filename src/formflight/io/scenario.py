@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from pydantic import ValidationError
 
+from formflight.dynamics.deck import Deck
 from formflight.dynamics.params import QuadParams
 from formflight.errors import ScenarioError
 from formflight.io.schema import (
@@ -58,6 +59,8 @@ class DroneSetup:
         In a formation, the id of this drone's parent; None for the leader.
     offset : ndarray (3,) or None
         In a formation, this drone's position relative to its parent [m; world].
+    pad : ndarray (2,) or None
+        Its landing pad on the deck, relative to the deck's centre [m; world x, y].
     """
 
     id: str
@@ -68,6 +71,7 @@ class DroneSetup:
     plant: QuadParams
     parent: str | None = None
     offset: np.ndarray | None = None
+    pad: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -110,6 +114,7 @@ class Scenario:
     rotor_failures: tuple[RotorFailure, ...]
     winds: tuple[Wind, ...]
     formation: FormationSpec | None = None
+    deck: Deck | None = None
     case: str = "nominal"
     cases: tuple[str, ...] = ("nominal",)
 
@@ -269,6 +274,7 @@ def _resolve(spec: ScenarioSpec, text: str, source: str) -> Scenario:
         raise ScenarioError(f"{source}: drones.list: drone id {dup!r} is used twice")
 
     _check_formation(source, spec, drones, index)
+    deck = _deck(source, spec, drones)
     failures: list[RotorFailure] = []
     winds: list[Wind] = []
     for k, ev in enumerate(spec.events):
@@ -305,6 +311,36 @@ def _resolve(spec: ScenarioSpec, text: str, source: str) -> Scenario:
         rotor_failures=tuple(failures),
         winds=tuple(winds),
         formation=spec.formation,
+        deck=deck,
+    )
+
+
+def _deck(source: str, spec: ScenarioSpec, drones: list[DroneSetup]) -> Deck | None:
+    """The scenario's deck; pads need one and must lie on it."""
+    d = spec.deck
+    for i, drone in enumerate(drones):
+        if drone.pad is None:
+            continue
+        key = f"{source}: drones.list[{i}].pad"
+        if d is None:
+            raise ScenarioError(f"{key}: a landing pad needs a [deck] table")
+        if abs(drone.pad[0]) > 0.5 * d.size[0] or abs(drone.pad[1]) > 0.5 * d.size[1]:
+            raise ScenarioError(f"{key}: {list(drone.pad)} lies off the {d.size} m deck")
+    if d is None:
+        return None
+    x, y, z = d.position
+    vx, vy = d.velocity
+    return Deck(
+        position=(x, y, z),
+        velocity=(vx, vy),
+        heave_amplitude=d.heave.amplitude,
+        heave_frequency=d.heave.frequency,
+        heave_phase=d.heave.phase,
+        sway_amplitude=d.sway.amplitude,
+        sway_frequency=d.sway.frequency,
+        sway_phase=d.sway.phase,
+        length=d.size[0],
+        width=d.size[1],
     )
 
 
@@ -362,6 +398,7 @@ def _resolve_drone(
         arr.flags.writeable = False  # the scenario is frozen, its arrays too
     parent = d.parent if d.parent is not None else defaults.parent
     offset = d.offset if d.offset is not None else defaults.offset
+    pad = d.pad if d.pad is not None else defaults.pad
     return DroneSetup(
         id=d.id if d.id is not None else f"d{i}",
         initial_position=initial,
@@ -371,4 +408,5 @@ def _resolve_drone(
         plant=_plant(model, defaults.plant, d.plant),
         parent=parent,
         offset=None if offset is None else np.array(offset, dtype=float),
+        pad=None if pad is None else np.array(pad, dtype=float),
     )

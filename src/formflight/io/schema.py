@@ -17,6 +17,7 @@ SCHEMA_VERSION = 1
 Positive = Annotated[float, Field(gt=0)]
 NonNegative = Annotated[float, Field(ge=0)]
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+Vec2 = Annotated[list[float], Field(min_length=2, max_length=2)]
 
 
 class _Strict(BaseModel):
@@ -170,6 +171,7 @@ class DroneSpec(_Strict):
     initial_yaw: float | None = None
     waypoints: list[WaypointSpec] | None = None
     plant: VehicleSpec | None = None
+    pad: Vec2 | None = None
 
     @model_validator(mode="after")
     def _sorted(self) -> DroneSpec:
@@ -193,6 +195,27 @@ class FormationSpec(_Strict):
     coupling: Literal["tight", "loose"] = "tight"
     safe_distance: Positive = 0.8
     max_speed: Positive = 1.0
+
+
+class OscillationSpec(_Strict):
+    """A sinusoidal deck motion ``amplitude * sin(2 pi frequency t + phase)``."""
+
+    amplitude: NonNegative = 0.0
+    frequency: NonNegative = 0.0
+    phase: float = 0.0
+
+
+class DeckSpec(_Strict):
+    """``[deck]``: a level landing deck moving at constant velocity with heave and sway.
+
+    Defaults are ours (docs/landing.md): 1 m/s along x, 0.15 m heave at 0.3 Hz.
+    """
+
+    position: Vec3 = [0.0, 0.0, 0.5]
+    velocity: Vec2 = [1.0, 0.0]
+    size: Annotated[list[Positive], Field(min_length=2, max_length=2)] = [6.0, 4.0]
+    heave: OscillationSpec = OscillationSpec(amplitude=0.15, frequency=0.3)
+    sway: OscillationSpec = OscillationSpec()
 
 
 class RotorFailureSpec(_Strict):
@@ -239,5 +262,6 @@ class ScenarioSpec(_Strict):
     mismatch: MismatchSpec = MismatchSpec()
     metrics: MetricsSpec = MetricsSpec()
     formation: FormationSpec | None = None
+    deck: DeckSpec | None = None
     drones: DronesSpec
     events: list[EventSpec] = []

@@ -16,6 +16,7 @@ import numpy as np
 from formflight._jit import FASTMATH
 from formflight.control.laws import control_row
 from formflight.dynamics import layout as L
+from formflight.dynamics.deck import DS_VX, DS_VZ, DS_X, DS_Y, DS_Z, deck_state, surface_height
 from formflight.dynamics.mixer import allocate_row, apply_mixer_row, fill_mixer
 from formflight.dynamics.model import (
     LINEAR,
@@ -24,12 +25,15 @@ from formflight.dynamics.model import (
     fill_trig,
     linear_trig_row,
     nonlinear_trig_row,
-    world_vertical_speed,
+    set_world_velocity,
+    world_velocity,
 )
 from formflight.simulation.noise import normal
 
-FLYING, LANDED, CRASHED, DIVERGED = 0, 1, 2, 3
-STATUS_NAMES = ("flying", "landed", "crashed", "diverged")
+# A FALLING drone's attitude ran away: the flight controller's failsafe cut its
+# motors, and it falls as a point mass under gravity and wind until it hits.
+FLYING, LANDED, CRASHED, DIVERGED, FALLING = 0, 1, 2, 3, 4
+STATUS_NAMES = ("flying", "landed", "crashed", "diverged", "falling")
 REASON_NONE, REASON_NONFINITE, REASON_ATTITUDE, REASON_IMPACT = 0, 1, 2, 3
 REASON_NAMES = ("", "non-finite state", "runaway attitude", "hard touchdown")
 
@@ -37,9 +41,14 @@ REASON_NAMES = ("", "non-finite state", "runaway attitude", "hard touchdown")
 W_T0, W_T1, W_SHAPE, W_FX = 0, 1, 2, 3
 N_WIND_COLS = 6
 WIND_STEP, WIND_GUST = 0, 1
-# Contact record columns: time [s], speed [m/s], tilt [rad], reason code.
-C_TIME, C_SPEED, C_TILT, C_REASON = 0, 1, 2, 3
-N_CONTACT_COLS = 4
+# Contact record columns: time [s]; closing speed normal to the surface and
+# horizontal speed, both relative to it [m/s]; tilt [rad]; reason code; where
+# it touched (relative to the deck centre on the deck, else world x, y) [m];
+# 1 if on the deck; a falling drone's world velocity [m/s]; when the failsafe
+# cut the motors [s].
+(C_TIME, C_SPEED, C_HSPEED, C_TILT, C_REASON, C_DX, C_DY, C_ON_DECK, C_VX, C_VY, C_VZ,
+ C_CUT_TIME) = range(12)  # fmt: skip
+N_CONTACT_COLS = 12
 # Positions in the argument tuple of ``advance`` that the dispatch reads.
 A_STATE, A_N_STEPS, A_SUBSTEPS, A_NOISE_STD = 0, 7, 9, 21
 # Height above the ground a drone must reach before a contact counts as a touchdown [m].
@@ -111,11 +120,70 @@ def _stop_motion(x):
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+def _touch(x, i, contact, t, speed, hspeed, over, centre):
+    """Record drone i's contact with the surface at time t and hold it there."""
+    contact[i, C_TIME] = t
+    contact[i, C_SPEED] = speed
+    contact[i, C_HSPEED] = hspeed
+    contact[i, C_TILT] = _tilt(x)
+    contact[i, C_ON_DECK] = 1.0 if over else 0.0
+    contact[i, C_DX] = x[L.X] - centre[DS_X] if over else x[L.X]
+    contact[i, C_DY] = x[L.Y] - centre[DS_Y] if over else x[L.Y]
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+def _ride(x, i, contact, deck, t, centre, rot):
+    """Put drone i, down on the deck, where the deck carries it at time t: level, at rest on it."""
+    deck_state(deck, t, centre)
+    x[L.X] = centre[DS_X] + contact[i, C_DX]
+    x[L.Y] = centre[DS_Y] + contact[i, C_DY]
+    x[L.Z] = centre[DS_Z]
+    x[L.THETA] = 0.0
+    x[L.PHI] = 0.0
+    for s in range(L.WX, L.WZ + 1):
+        x[s] = 0.0
+    set_world_velocity(x, centre[DS_VX : DS_VZ + 1], rot)
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+def _fall(x, i, contact, p, deck, ground_z, t, n_sub, h, wind, wind_mask, force, centre, rot):
+    """Drone i falls with its motors cut for ``n_sub`` steps of h from time t.
+
+    A point mass under gravity and the wind force, integrated exactly for a
+    force held over each step; the attitude stays as it was when the motors
+    were cut (eq. 6 cannot follow a tumble). Returns the new status.
+    """
+    v = contact[i, C_VX : C_VZ + 1]
+    for sub in range(n_sub):
+        ts = t + sub * h
+        wind_force(wind, wind_mask, i, ts, force)
+        for c in range(3):
+            acc = force[c] * p[L.P_INV_MASS] - (p[L.P_G] if c == 2 else 0.0)
+            x[L.X + c] += h * v[c] + 0.5 * h * h * acc
+            v[c] += h * acc
+        surf, over = surface_height(deck, ground_z, ts + h, x[L.X], x[L.Y], centre)
+        if x[L.Z] <= surf:
+            x[L.Z] = surf
+            dvx = centre[DS_VX] if over else 0.0
+            dvy = centre[DS_VX + 1] if over else 0.0
+            dvz = centre[DS_VZ] if over else 0.0
+            _touch(x, i, contact, ts + h, dvz - v[2], math.hypot(v[0] - dvx, v[1] - dvy), over,
+                   centre)  # fmt: skip
+            contact[i, C_REASON] = REASON_IMPACT
+            _stop_motion(x)
+            return CRASHED
+    for s in range(L.WX, L.WZ + 1):
+        x[s] = 0.0
+    set_world_velocity(x, v, rot)
+    return FALLING
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _fly_drone(rhs, i, a, use_noise):
     """Advance drone i of plant ``rhs`` through one chunk; ``a`` is ``advance``'s ``args``."""
     (state, memory, saturated, status, airborne, contact, k0, n_steps, log_final, substeps,
      dt_physics, plant_params, mixer_kind, alloc, ctrl_kind, gains, dt_control, setpoint,
-     fail_time, wind, wind_mask, noise_std, noise_key, ground_z, touchdown_limit,
+     fail_time, wind, wind_mask, noise_std, noise_key, ground_z, deck, touchdown_limit,
      max_landing_tilt, max_tilt, crash_on_divergence, log_every, log_state, log_setpoint,
      log_input, log_rotor) = a  # fmt: skip
     # Separate small arrays, not views of one buffer: the compiler then knows
@@ -136,6 +204,9 @@ def _fly_drone(rhs, i, a, use_noise):
     mixer = np.empty((L.N_ROTOR, L.N_ROTOR))
     trig0 = np.empty(N_TRIG)
     trig = np.empty(N_TRIG)
+    centre = np.zeros(6)
+    rot = np.empty((3, 3))
+    vw = np.empty(3)
     p = plant_params[i]
     fill_mixer(p[L.P_ARM], p[L.P_KMT], mixer_kind, mixer)
     mem = memory[i]
@@ -165,7 +236,15 @@ def _fly_drone(rhs, i, a, use_noise):
             log_setpoint[slot, i, :] = setpoint[i]
             log_input[slot, i, :] = wrench
             log_rotor[slot, i, :] = rotors
-        if j == n_steps or st != FLYING:
+        if j == n_steps:
+            continue
+        if st == FALLING:
+            st = _fall(x, i, contact, p, deck, ground_z, t, substeps, dt_physics, wind,
+                       wind_mask, force, centre, rot)  # fmt: skip
+            continue
+        if st != FLYING:
+            if contact[i, C_ON_DECK] == 1.0:
+                _ride(x, i, contact, deck, t + dt_control, centre, rot)
             continue
         for sub in range(substeps):
             ts = t + sub * dt_physics
@@ -206,32 +285,47 @@ def _fly_drone(rhs, i, a, use_noise):
                 if not math.isfinite(xn[s]):
                     finite = False
             if not finite or abs(xn[L.THETA]) > max_tilt or abs(xn[L.PHI]) > max_tilt:
+                if finite and crash_on_divergence:
+                    # The failsafe cuts the motors; from the last good state it falls.
+                    st = FALLING
+                    contact[i, C_CUT_TIME] = ts + dt_physics
+                    world_velocity(x, rot, vw)
+                    contact[i, C_VX : C_VZ + 1] = vw
+                    st = _fall(x, i, contact, p, deck, ground_z, ts, substeps - sub, dt_physics,
+                               wind, wind_mask, force, centre, rot)  # fmt: skip
+                    break
                 st = CRASHED if crash_on_divergence else DIVERGED
                 contact[i, C_TIME] = ts + dt_physics
                 contact[i, C_SPEED] = math.nan
                 contact[i, C_TILT] = _tilt(x)
                 contact[i, C_REASON] = REASON_NONFINITE if not finite else REASON_ATTITUDE
                 break
-            if xn[L.Z] >= ground_z:
+            surf, over = surface_height(deck, ground_z, ts + h, xn[L.X], xn[L.Y], centre)
+            if xn[L.Z] >= surf:
                 _shifted_trig(trig0, x, xn, trig)
                 trig0[:] = trig
                 x[:] = xn
-                if not up and x[L.Z] > ground_z + AIRBORNE_HEIGHT:
+                if not up and x[L.Z] > surf + AIRBORNE_HEIGHT:
                     up = True
             elif not up:
                 _stop_motion(x)  # resting on the ground: it holds the drone where it is
             else:
                 x[:] = xn
-                speed = -world_vertical_speed(x)
-                tilt = _tilt(x)
-                ok = speed <= touchdown_limit and tilt <= max_landing_tilt
+                x[L.Z] = surf
+                world_velocity(x, rot, vw)
+                dvx = centre[DS_VX] if over else 0.0
+                dvy = centre[DS_VX + 1] if over else 0.0
+                dvz = centre[DS_VZ] if over else 0.0
+                speed = dvz - vw[2]
+                ok = speed <= touchdown_limit and _tilt(x) <= max_landing_tilt
                 st = LANDED if ok else CRASHED
-                contact[i, C_TIME] = ts + dt_physics
-                contact[i, C_SPEED] = speed
-                contact[i, C_TILT] = tilt
+                _touch(x, i, contact, ts + h, speed, math.hypot(vw[0] - dvx, vw[1] - dvy),
+                       over, centre)  # fmt: skip
                 contact[i, C_REASON] = REASON_NONE if ok else REASON_IMPACT
-                x[L.Z] = ground_z
-                _stop_motion(x)
+                if over:
+                    _ride(x, i, contact, deck, ts + h, centre, rot)
+                else:
+                    _stop_motion(x)
                 break
     state[i, :] = x
     saturated[i] = sat
@@ -306,7 +400,7 @@ def advance(plant_kind: int, args: tuple) -> None:
     ``args`` is the tuple ``(state, memory, saturated, status, airborne,
     contact, k0, n_steps, log_final, substeps, dt_physics, plant_params,
     mixer_kind, alloc, ctrl_kind, gains, dt_control, setpoint, fail_time, wind,
-    wind_mask, noise_std, noise_key, ground_z, touchdown_limit,
+    wind_mask, noise_std, noise_key, ground_z, deck, touchdown_limit,
     max_landing_tilt, max_tilt, crash_on_divergence, log_every, log_state,
     log_setpoint, log_input, log_rotor)``.
 
@@ -314,7 +408,12 @@ def advance(plant_kind: int, args: tuple) -> None:
     to rotors through the controller model's inverse mixer (clip, health), form
     the wrench with the plant's own mixer, then ``substeps`` RK4 steps of
     ``dt_physics`` with that wrench held (zero-order hold). Rotor failures take
-    effect at the first physics step at or after their time. Drones that are
+    effect at the first physics step at or after their time. A drone whose
+    attitude runs past ``max_tilt`` diverges, or, with
+    ``crash_on_divergence``, has its motors cut and falls (``FALLING``) until
+    it hits the surface. The surface is the deck (``dynamics.deck``) where
+    a drone is over it, else the ground at ``ground_z``; contact speeds are
+    relative to it. A drone down on the deck rides it; other drones that are
     not flying are frozen. Every ``log_every`` control steps the state before
     the step, the setpoint, the applied wrench and the rotor thrusts go to the
     log at slot ``k // log_every``; with ``log_final`` one more slot is logged

@@ -19,7 +19,8 @@ class Event:
     time : float
         When [s].
     kind : str
-        ``rotor_failure``, ``wind``, ``touchdown``, ``crash`` or ``divergence``.
+        ``rotor_failure``, ``wind``, ``touchdown``, ``crash``, ``divergence`` or
+        ``motor_cut`` (the failsafe stopped a drone whose attitude ran away).
     drone : int
         Index of the drone it concerns, -1 for none or several.
     detail : str
@@ -56,8 +57,8 @@ class SimResult:
     status : ndarray (N,) of int
         Final status code (``simulation.kernel.FLYING`` ... ``DIVERGED``).
     touchdown_time, touchdown_speed : ndarray (N,)
-        Time [s] and vertical speed [m/s] of each drone's ground contact; NaN
-        where it had none.
+        Time [s] and closing speed normal to the surface, relative to it [m/s],
+        of each drone's contact with the ground or the deck; NaN where it had none.
     events : tuple of Event
         Scheduled and detected events, in time order.
     scenario_name, scenario_text : str
@@ -95,6 +96,13 @@ class SimResult:
     version: str
     case: str = "nominal"
     step_time: float | None = None
+    touchdown_horizontal_speed: np.ndarray | None = None
+    """(N,) horizontal speed relative to the surface at contact [m/s]; NaN where none."""
+    touchdown_position: np.ndarray | None = None
+    """(N, 2) where each drone touched: relative to the deck centre on the deck, else
+    world x, y [m]; NaN where none."""
+    on_deck: np.ndarray | None = None
+    """(N,) bool: the drone came down on the deck."""
 
     @property
     def n_drones(self) -> int:

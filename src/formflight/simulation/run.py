@@ -14,6 +14,7 @@ import numpy as np
 from formflight import __version__
 from formflight.control.select import design_controller
 from formflight.dynamics import layout as L
+from formflight.dynamics.deck import DS_Z, NO_DECK
 from formflight.dynamics.mixer import MIXER_KINDS, mixer_matrix
 from formflight.dynamics.model import PLANT_KINDS
 from formflight.dynamics.params import QuadParams, pack
@@ -131,9 +132,10 @@ def run(
     memory = design.initial_memory(state)
     saturated = np.zeros(n, dtype=np.bool_)
     status = np.full(n, K.FLYING, dtype=np.int64)
-    airborne = state[:, L.Z] > sim.ground_altitude + K.AIRBORNE_HEIGHT
+    airborne = state[:, L.Z] > _surface_at_start(scenario, state) + K.AIRBORNE_HEIGHT
     contact = np.full((n, K.N_CONTACT_COLS), np.nan)
     contact[:, K.C_REASON] = K.REASON_NONE
+    contact[:, K.C_ON_DECK] = 0.0
     fail_time = np.full((n, L.N_ROTOR), np.inf)
     for f in scenario.rotor_failures:
         fail_time[f.drone, f.rotor] = min(fail_time[f.drone, f.rotor], f.time)
@@ -162,6 +164,7 @@ def run(
         _noise_std(scenario),
         noise_key,
         sim.ground_altitude,
+        NO_DECK if scenario.deck is None else scenario.deck.packed(),
         sim.touchdown_speed_limit,
         sim.max_landing_tilt,
         sim.max_tilt,
@@ -197,6 +200,9 @@ def run(
         status=status.copy(),
         touchdown_time=np.where(np.isnan(contact[:, K.C_SPEED]), np.nan, contact[:, K.C_TIME]),
         touchdown_speed=contact[:, K.C_SPEED].copy(),
+        touchdown_horizontal_speed=contact[:, K.C_HSPEED].copy(),
+        touchdown_position=contact[:, [K.C_DX, K.C_DY]].copy(),
+        on_deck=contact[:, K.C_ON_DECK] == 1.0,
         events=_events(scenario, status, contact),
         scenario_name=scenario.name,
         scenario_text=scenario.text,
@@ -207,6 +213,16 @@ def run(
         case=scenario.case,
         step_time=scenario.metrics.step_time,
     )
+
+
+def _surface_at_start(scenario: Scenario, state: np.ndarray) -> np.ndarray:
+    """Height of the surface under each drone at t = 0 [m]: the deck's or the ground's."""
+    ground = np.full(state.shape[0], scenario.simulation.ground_altitude)
+    if scenario.deck is None:
+        return ground
+    centre = scenario.deck.state(0.0)
+    over = scenario.deck.covers(0.0, state[:, L.X : L.Y + 1])
+    return np.where(over, centre[DS_Z], ground)
 
 
 def _events(scenario: Scenario, status: np.ndarray, contact: np.ndarray) -> tuple[Event, ...]:
@@ -224,6 +240,10 @@ def _events(scenario: Scenario, status: np.ndarray, contact: np.ndarray) -> tupl
         drone = w.drones[0] if len(w.drones) == 1 else -1
         events.append(Event(w.start, "wind", drone, f"{w.shape} {list(w.force)} N until {w.end} s"))
     for i in range(scenario.n_drones):
+        cut = contact[i, K.C_CUT_TIME]
+        if not np.isnan(cut):
+            detail = "runaway attitude: the failsafe cut the motors"
+            events.append(Event(float(cut), "motor_cut", i, detail))
         if np.isnan(contact[i, K.C_TIME]):
             continue
         reason = int(contact[i, K.C_REASON])
@@ -233,6 +253,7 @@ def _events(scenario: Scenario, status: np.ndarray, contact: np.ndarray) -> tupl
             detail = K.REASON_NAMES[reason]
         else:
             kind = "touchdown" if status[i] == K.LANDED else "crash"
-            detail = f"{speed:.3f} m/s, tilt {contact[i, K.C_TILT]:.3f} rad"
+            where = "deck" if contact[i, K.C_ON_DECK] == 1.0 else "ground"
+            detail = f"{speed:.3f} m/s onto the {where}, tilt {contact[i, K.C_TILT]:.3f} rad"
         events.append(Event(float(contact[i, K.C_TIME]), kind, i, detail))
     return tuple(sorted(events, key=lambda e: (e.time, e.drone)))
