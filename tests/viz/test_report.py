@@ -1,0 +1,110 @@
+"""`formflight report --quick`: every picture index.html references exists and is what it says."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from formflight.simulation.compare import Run
+from formflight.simulation.reconfigure_bench import BenchmarkRow
+from formflight.viz.report import ReportContext, Section, SectionSpec, build_report
+from formflight.viz.studies import benchmark_bars_figure, settling_bars_figure
+
+MAGIC = {
+    ".png": lambda b: b[:8] == b"\x89PNG\r\n\x1a\n",
+    ".gif": lambda b: b[:6] in (b"GIF87a", b"GIF89a"),
+    ".mp4": lambda b: b[4:8] == b"ftyp",
+}
+
+
+@pytest.fixture(scope="module")
+def quick_report(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The short suite, through the command line."""
+    out = tmp_path_factory.mktemp("report")
+    res = subprocess.run(
+        [sys.executable, "-m", "formflight", "report", "--out", str(out), "--quick"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == str(out / "index.html")
+    return out / "index.html"
+
+
+def test_every_referenced_file_exists_and_is_a_valid_picture(quick_report: Path) -> None:
+    page = quick_report.read_text()
+    refs = re.findall(r"(?:src|href)='([^'#]+)'", page)
+    assert refs, "the report references no pictures"
+    kinds = set()
+    for ref in refs:
+        path = quick_report.parent / ref
+        assert path.is_file(), ref
+        data = path.read_bytes()
+        assert len(data) > 1000, ref
+        assert MAGIC[path.suffix](data), ref
+        kinds.add(path.suffix)
+    assert kinds & {".gif", ".mp4"}, "no animation"
+    assert not re.search(r"(?:src|href)=['\"](?:https?:)?//", page)  # nothing from the network
+
+
+def test_the_report_has_every_section_and_the_comparison_numbers(quick_report: Path) -> None:
+    page = quick_report.read_text()
+    for anchor in ("comparison", "landing", "failure", "reconfiguration"):
+        assert f"id='{anchor}'" in page
+    assert "<td>nominal</td><td>LQR-I</td>" in page and "<td>nominal</td><td>SMC-PD</td>" in page
+
+
+def test_sections_plug_in_and_progress_reaches_the_total(tmp_path: Path) -> None:
+    def build(ctx: ReportContext) -> Section:
+        ctx.advance("one")
+        ctx.advance("two")
+        return Section("Plugged", "plugged", "<p>hello</p>")
+
+    seen: list[tuple[str, int, int]] = []
+    spec = SectionSpec("plugged", "Plugged", lambda quick: 2, build)
+    path = build_report(tmp_path, progress=lambda *a: seen.append(a), sections=[spec])
+    assert "<section id='plugged'><h2>Plugged</h2><p>hello</p></section>" in path.read_text()
+    assert [s[1:] for s in seen] == [(1, 3), (2, 3), (3, 3)]
+
+
+def _heights(ax) -> list[float]:  # type: ignore[no-untyped-def]
+    return [float(p.get_height()) for p in ax.patches]
+
+
+def test_settling_bars_are_the_runs_settling_times() -> None:
+    def swarm(settle: float | None, mean: float) -> dict:
+        return {"swarm": {"settling_time_s": settle, "mean_settling_time_s": mean}}
+
+    runs = [
+        Run("nominal", "lqr", swarm(4.0, 3.0)),
+        Run("nominal", "smc", swarm(2.5, 2.0)),
+        Run("wind", "lqr", swarm(6.0, 5.0)),
+        Run("wind", "smc", swarm(None, 4.0)),  # never settled: no bar
+    ]
+    swarm_ax, mean_ax = settling_bars_figure(runs, "s").axes
+    np.testing.assert_array_equal(_heights(swarm_ax), [4.0, 6.0, 2.5, np.nan])  # by controller
+    np.testing.assert_array_equal(_heights(mean_ax), [3.0, 5.0, 2.0, 4.0])
+    assert "never settled" in [t.get_text() for t in swarm_ax.texts]
+
+
+def test_benchmark_bars_are_the_rows() -> None:
+    def row(swarm: str, method: str, d: float, e: float, c: float) -> BenchmarkRow:
+        nan = float("nan")
+        return BenchmarkRow(swarm, "clustered", method, d, d, nan, e, nan, nan, c, nan, 0)
+
+    rows = [
+        row("a", "distance", 1.0, 1000.0, 0.001),
+        row("a", "time", 2.0, 800.0, 0.002),
+        row("b", "distance", 3.0, 1500.0, 0.003),
+        row("b", "time", 4.0, 1200.0, 0.004),
+    ]
+    distance, energy, compute = benchmark_bars_figure(rows).axes
+    np.testing.assert_allclose(_heights(distance), [1.0, 3.0, 2.0, 4.0])
+    np.testing.assert_allclose(_heights(energy), [1.0, 1.5, 0.8, 1.2])  # kJ
+    np.testing.assert_allclose(_heights(compute), [1.0, 3.0, 2.0, 4.0])  # ms
