@@ -23,12 +23,11 @@ $(VENV)/.dev: pyproject.toml | $(BIN)/python
 	$(BIN)/pip install --quiet -e '.[dev]'
 	touch $(VENV)/.base $@
 
+# The thesis suite as an offline HTML report (about a minute on two cores).
 demo: $(VENV)/.base
 	$(BIN)/formflight scenarios
-	for name in $$($(BIN)/formflight scenarios | cut -d' ' -f1); do \
-		$(BIN)/formflight run $$name --out $(RESULTS)/$$name || exit 1; \
-	done
-	@echo "results in $(RESULTS)/"
+	$(BIN)/formflight report --out report
+	@echo "report: $(CURDIR)/report/index.html"
 
 lint: $(VENV)/.dev
 	$(BIN)/ruff check src tests
@@ -39,5 +38,5 @@ test: lint
 	$(BIN)/python -m pytest
 
 clean:
-	rm -rf $(VENV) $(RESULTS) .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(RESULTS) report .pytest_cache .mypy_cache .ruff_cache
 	find . -name __pycache__ -prune -exec rm -rf {} +

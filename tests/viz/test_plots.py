@@ -176,3 +176,40 @@ def test_run_info_reads_the_scenario_inside_the_result(formation_result: SimResu
     assert info.safe_distance == 0.8 and info.collision_distance == 0.5
     assert [(w.start, w.end) for w in info.winds] == [(0.5, 1.0)]
     assert [e.kind for e in info.instants][:1] == ["rotor_failure"]
+
+
+DECK = """
+[deck]
+position = [0.0, 0.0, 0.5]
+velocity = [0.0, 0.0]
+heave = { amplitude = 0.15, frequency = 0.3 }
+"""
+DECK_DRONES = """
+[[drones.list]]
+id = "a"
+initial_position = [0.0, 0.0, 1.5]
+waypoints = [{ time = 0.2, position = [0.0, 0.0, 0.0] }]
+
+[[drones.list]]
+id = "b"
+initial_position = [1.5, 0.0, 1.5]
+"""
+
+
+def test_deck_runs_get_the_height_above_the_deck_and_touchdown_speeds(tmp_path: Path) -> None:
+    from formflight.simulation import run
+    from tests.conftest import make_scenario
+
+    result = run(make_scenario(DECK_DRONES, duration=2.0, on_divergence="crash", extra=DECK))
+    info = run_info(result)
+    # The deck of the file, eq. of docs/landing.md: z(t) = z0 + A sin(2 pi f t), no phase.
+    surface = 0.5 + 0.15 * np.sin(2 * np.pi * 0.3 * result.time)
+    curves = _lines(plots.deck_altitude_figure(result, info).axes[0])
+    for i, line in enumerate(curves):
+        np.testing.assert_allclose(line.get_ydata(), result.states[:, i, 11] - surface, atol=1e-12)
+    assert np.isfinite(result.touchdown_speed[0]) and np.isnan(result.touchdown_speed[1])
+    bars = plots.touchdown_speed_figure(result, info).axes[0].patches
+    heights = [float(b.get_height()) for b in bars]
+    assert heights == [abs(float(result.touchdown_speed[0])), 0.0]  # b never touched: no bar
+    names = {p.name for p in plots.plot_result(result, tmp_path)}
+    assert {"deck_altitude.png", "touchdown_speeds.png"} <= names

@@ -47,9 +47,10 @@ def animate_result(
     """Write a 3D animation of ``result`` to ``path`` (``.mp4`` or ``.gif``); returns the path.
 
     Drones are dots in their colours, setpoints hollow squares, tree edges grey;
-    a drone with a failed rotor is ringed red, a crashed or diverged one is a
-    black cross from that instant on. The title shows the simulated time and
-    how much faster than real time the animation plays.
+    a drone with a failed rotor is ringed red, a crashed or diverged one, or one
+    whose motors the failsafe cut, is a black cross from that instant on. The
+    title shows the simulated time and how much faster than real time the
+    animation plays.
 
     Raises
     ------
@@ -98,7 +99,7 @@ def animate_result(
             Line2D([], [], ls="", marker="o", mfc="none", mec="tab:red", label="rotor failed")
         )
     if np.isfinite(crashed).any():
-        handles.append(Line2D([], [], ls="", marker="x", color="k", label="crashed"))
+        handles.append(Line2D([], [], ls="", marker="x", color="k", label="crashed / motors cut"))
     ax.legend(handles=handles, fontsize=7, loc="upper left")
     title = ax.set_title("", fontsize=9)
 
@@ -143,6 +144,6 @@ def _failure_times(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
             continue
         if e.kind == "rotor_failure":
             rotor[e.drone] = min(rotor[e.drone], e.time)
-        elif e.kind in ("crash", "divergence"):
+        elif e.kind in ("crash", "divergence", "motor_cut"):
             crash[e.drone] = min(crash[e.drone], e.time)
     return rotor, crash

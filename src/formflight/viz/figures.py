@@ -27,6 +27,7 @@ EVENT_STYLE = {
     "touchdown": ("tab:green", "touchdown"),
     "crash": ("black", "crash"),
     "divergence": ("tab:purple", "divergence"),
+    "motor_cut": ("tab:brown", "motors cut"),
 }
 WIND_COLOUR = "tab:cyan"
 DPI = 110

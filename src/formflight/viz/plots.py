@@ -16,7 +16,9 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from mpl_toolkits.mplot3d import Axes3D
 
+from formflight.dynamics.deck import DS_Z
 from formflight.metrics.separation import separation_over_time
+from formflight.simulation.kernel import LANDED
 from formflight.simulation.result import SimResult
 from formflight.viz.figures import drone_colours, mark_events, new_figure, save_png
 from formflight.viz.runinfo import RunInfo, featured_drones, run_info
@@ -274,6 +276,50 @@ def reformation_figure(result: SimResult, info: RunInfo | None = None) -> Figure
     return fig
 
 
+def deck_height(result: SimResult, info: RunInfo) -> np.ndarray:
+    """Height of each drone above the deck surface ``(T, N)`` [m] (needs a deck)."""
+    if info.deck is None:
+        raise ValueError("deck_height: the scenario has no deck")
+    surface = info.deck.state(result.time)[:, DS_Z]
+    return result.positions[..., 2] - surface[:, None]
+
+
+def deck_altitude_figure(result: SimResult, info: RunInfo | None = None) -> Figure:
+    """Height above the moving deck's surface over time, touchdowns marked (needs a deck)."""
+    info = info or run_info(result)
+    height = deck_height(result, info)
+    t = result.time
+    fig = new_figure(8.0, 4.2)
+    ax = fig.add_subplot()
+    if result.n_drones <= MAX_LINES:
+        colours = drone_colours(result.n_drones)
+        for i, name in enumerate(result.drone_ids):
+            ax.plot(t, height[:, i], color=colours[i], lw=1.0, label=name)
+    else:
+        ax.plot(t, np.nanmax(height, axis=1), color="tab:red", lw=1.0, label="highest drone")
+        ax.plot(t, np.nanmedian(height, axis=1), color="tab:blue", lw=1.0, label="median")
+        ax.plot(t, np.nanmin(height, axis=1), color="tab:green", lw=1.0, label="lowest drone")
+    ax.axhline(0.0, color="0.2", lw=1.0, label="deck surface")
+    handles, _ = ax.get_legend_handles_labels()
+    handles += mark_events(ax, info, result.drone_ids)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("height above the deck [m]")
+    ax.grid(alpha=0.3)
+    ax.set_title(f"{_name(result)}: altitude above the moving deck", fontsize=11)
+    fig.legend(handles=handles, loc="outside right upper", fontsize=8)
+    return fig
+
+
+def touchdown_speed_figure(result: SimResult, info: RunInfo | None = None) -> Figure:
+    """Bar per drone of its touchdown speed relative to the surface [m/s]."""
+    from formflight.viz.studies import touchdown_figure
+
+    landed = np.asarray(result.status) == LANDED
+    return touchdown_figure(
+        result.drone_ids, result.touchdown_speed, f"{_name(result)}: touchdown speeds", landed
+    )
+
+
 # File stem -> figure, in the order the report shows them.
 PLOTS: dict[str, Callable[[SimResult, RunInfo | None], Figure]] = {
     "trajectories": trajectories_figure,
@@ -303,6 +349,10 @@ def plot_result(result: SimResult, out_dir: str | Path, prefix: str = "") -> lis
         del plots["separation"]  # one drone has no separation
     if any(e.kind == "rotor_failure" for e in result.events):
         plots["reformation"] = reformation_figure
+    if info.deck is not None:
+        plots["deck_altitude"] = deck_altitude_figure
+    if np.isfinite(result.touchdown_speed).any():
+        plots["touchdown_speeds"] = touchdown_speed_figure
     return [
         save_png(make(result, info), out / f"{prefix}{name}.png") for name, make in plots.items()
     ]

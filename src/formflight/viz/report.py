@@ -233,41 +233,34 @@ def reconfiguration_section(ctx: ReportContext) -> Section:
 def landing_section(ctx: ReportContext) -> Section:
     """Soft landing on a moving platform (Publication III): a hook until the scenario exists.
 
-    When ``moving-platform-landing`` is a built-in scenario, it is flown and
-    shown with the run plots and the touchdown speeds; the altitude above the
-    deck needs the deck's motion in the result and is not drawn yet.
+    When ``moving-platform-landing`` is a built-in scenario it is flown and
+    shown: its metrics, the height of every drone above the deck, the
+    touchdown speeds, then the other run plots.
     """
+    title = "Soft landing on a moving platform (Publication III)"
     if LANDING_SCENARIO not in builtin_names():
         ctx.advance("landing (not built)")
         return Section(
-            "Soft landing on a moving platform (Publication III)",
+            title,
             "landing",
             f"<p class='hook'>Not in this build: no built-in scenario "
             f"<code>{LANDING_SCENARIO}</code> yet. This section (<code>viz.report."
             "landing_section</code>) fills in once it exists.</p>",
         )
     from formflight.simulation.run import run
-    from formflight.viz.studies import touchdown_figure
 
     folder = ctx.folder("landing")
     result = run(load_scenario(LANDING_SCENARIO))
-    speeds = save_png(
-        touchdown_figure(result.drone_ids, result.touchdown_speed, "Touchdown speeds"),
-        folder / "touchdown_speeds.png",
-    )
     plots = plot_result(result, folder)
     ctx.advance(LANDING_SCENARIO)
+    first = ("deck_altitude", "touchdown_speeds")
+    order = sorted(plots, key=lambda p: first.index(_stem(p)) if _stem(p) in first else 2)
     body = (
-        _metrics_table(result)
-        + _img(ctx, speeds, "Vertical speed of each drone at touchdown.")
-        + "".join(_img(ctx, p, _CAPTIONS.get(_stem(p), "")) for p in plots)
+        f"<p><code>{LANDING_SCENARIO}</code>: {html.escape(_description(LANDING_SCENARIO))}</p>"
+        + _metrics_table(result)
+        + "".join(_img(ctx, p, _CAPTIONS.get(_stem(p), "")) for p in order)
     )
-    return Section(
-        "Soft landing on a moving platform (Publication III)",
-        "landing",
-        body,
-        (speeds, *plots),
-    )
+    return Section(title, "landing", body, tuple(order))
 
 
 def _failure_scenarios(quick: bool) -> tuple[str, ...]:
@@ -388,8 +381,17 @@ _CAPTIONS = {
     "rotor_thrusts": "Delivered rotor thrusts and their limits.",
     "reformation": "The formation (relative to the leader) at the failure and at the end; "
     "arrows: slot moves; thick grey: the tree before, thin dark: the tree after.",
+    "deck_altitude": "Height of each drone above the moving deck's surface; dotted: touchdowns.",
+    "touchdown_speeds": "Each drone's speed normal to the surface, relative to it, at contact.",
 }
-_FAILURE_EVENTS = ("rotor_failure", "failure_detected", "slot_move", "crash", "divergence")
+_FAILURE_EVENTS = (
+    "rotor_failure",
+    "failure_detected",
+    "slot_move",
+    "crash",
+    "divergence",
+    "motor_cut",
+)
 
 _STYLE = """
 body { font-family: sans-serif; max-width: 1100px; margin: 2em auto; color: #222; }

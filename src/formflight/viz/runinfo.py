@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from formflight.dynamics.deck import Deck
 from formflight.errors import ScenarioError
 from formflight.io.scenario import Scenario, parse_scenario
 from formflight.planning.hierarchy import tree_from_drones
@@ -24,6 +25,7 @@ INSTANT_KINDS = (
     "touchdown",
     "crash",
     "divergence",
+    "motor_cut",
 )
 
 
@@ -63,6 +65,8 @@ class RunInfo:
         When each drone moved into another slot, from the ``slot_move`` events.
     failed_at : ndarray (N,)
         Time of each drone's first rotor failure [s]; inf for none.
+    deck : Deck or None
+        The scenario's moving landing deck, if it has one.
     """
 
     parent: np.ndarray | None
@@ -73,6 +77,7 @@ class RunInfo:
     instants: tuple[Event, ...]
     slot_moves: tuple[tuple[float, SlotMove], ...] = ()
     failed_at: np.ndarray | None = None
+    deck: Deck | None = None
 
     def edges(self, time: float | None = None) -> np.ndarray:
         """Parent-child drone index pairs ``(E, 2)`` of the tree flown at ``time`` [s].
@@ -149,6 +154,7 @@ def run_info(result: SimResult) -> RunInfo:
         instants=instants,
         slot_moves=tuple(moves),
         failed_at=failed,
+        deck=scenario.deck,
     )
 
 

@@ -166,23 +166,42 @@ def assignment_figure(instance: Instance, methods: Sequence[str]) -> Figure:
 
 
 def touchdown_figure(
-    drone_ids: Sequence[str], speed: np.ndarray, title: str, limit: float | None = None
+    drone_ids: Sequence[str],
+    speed: np.ndarray,
+    title: str,
+    landed: np.ndarray | None = None,
+    limit: float | None = None,
 ) -> Figure:
-    """Bar per drone of its vertical touchdown speed [m/s] (absolute), with an optional limit."""
+    """Bar per drone of its touchdown speed [m/s] (absolute; "none": no contact).
+
+    ``landed`` (N,) bool colours soft landings green and the rest (crashes) red.
+    """
     fig = new_figure(8.0, 3.8)
     ax = fig.add_subplot()
     v = np.abs(np.asarray(speed, dtype=float))
     x = np.arange(len(drone_ids))
-    bars = ax.bar(x, np.where(np.isfinite(v), v, 0.0), color="tab:blue")
+    colour = (
+        ["tab:blue"] * len(v)
+        if landed is None
+        else ["tab:green" if ok else "tab:red" for ok in np.asarray(landed, dtype=bool)]
+    )
+    bars = ax.bar(x, np.where(np.isfinite(v), v, 0.0), color=colour)
     ax.bar_label(
         bars, labels=[f"{s:.2f}" if np.isfinite(s) else "none" for s in v], fontsize=7, padding=2
     )
+    handles = []
+    if landed is not None:
+        handles += [
+            Line2D([], [], lw=6, color="tab:green", label="landed"),
+            Line2D([], [], lw=6, color="tab:red", label="crashed"),
+        ]
     if limit is not None:
-        ax.axhline(limit, color="tab:red", ls="--", label=f"soft-landing limit {limit:g} m/s")
-        ax.legend(fontsize=8)
+        handles.append(ax.axhline(limit, color="tab:red", ls="--", label=f"limit {limit:g} m/s"))
+    if handles:
+        ax.legend(handles=handles, fontsize=8)
     ax.set_xticks(x, list(drone_ids))
     ax.set_xlabel("drone")
-    ax.set_ylabel("|vertical speed| at touchdown [m/s]")
+    ax.set_ylabel("touchdown speed, normal to the surface [m/s]")
     ax.grid(axis="y", alpha=0.3)
     ax.set_title(title, fontsize=10)
     return fig
