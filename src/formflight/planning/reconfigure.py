@@ -61,12 +61,15 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from scipy.linalg import solve_triangular
 from scipy.optimize import linear_sum_assignment
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import maximum_bipartite_matching, min_weight_full_bipartite_matching
+from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist, pdist
 
 from formflight.errors import FormflightError
+from formflight.planning.sinkhorn import barycentres, soft_correspondence
 
 Method = Literal["distance", "time", "capt", "tps"]
 METHODS: tuple[str, ...] = ("distance", "time", "capt", "tps")
@@ -74,13 +77,16 @@ METHODS: tuple[str, ...] = ("distance", "time", "capt", "tps")
 __all__ = [
     "AssignmentCosts",
     "AssignmentError",
+    "TpsBasis",
     "TpsMatch",
     "TpsWarp",
     "apply_tps",
     "assign",
     "assignment_costs",
     "capt_separation_ok",
+    "farthest_point_centres",
     "fit_tps",
+    "fit_tps_reduced",
     "match_tps",
 ]
 
@@ -141,15 +147,16 @@ class TpsMatch:
         Slot index of each drone, all distinct.
     warped : ndarray (n, d)
         Warped drone positions :math:`f(v_i)` [m], in the matched dimensions.
-    correspondence : ndarray (n, m)
-        Final soft correspondence matrix; each row sums to 1.
+    correspondence : scipy.sparse.csr_matrix (n, m)
+        Final soft correspondence matrix, truncated (see
+        :mod:`formflight.planning.sinkhorn`); each row sums to 1.
     dims : int
         Dimensions used for the matching, 2 (x, y) or 3.
     """
 
     assignment: np.ndarray
     warped: np.ndarray
-    correspondence: np.ndarray
+    correspondence: csr_matrix
     dims: int
 
 
@@ -424,24 +431,183 @@ def apply_tps(warp: TpsWarp, points: np.ndarray) -> np.ndarray:
     return U @ warp.weights + warp.affine[0] + q @ warp.affine[1:]
 
 
-def _lse(a: np.ndarray, axis: int) -> np.ndarray:
-    # scipy.special.logsumexp costs ~0.1 ms a call in overhead; this is the hot loop.
-    top = a.max(axis=axis, keepdims=True)
-    return np.squeeze(top, axis=axis) + np.log(np.exp(a - top).sum(axis=axis))
+def farthest_point_centres(points: np.ndarray, k: int) -> np.ndarray:
+    """Indices of ``k`` points chosen by farthest-point sampling (deterministic).
+
+    Starts from the point nearest the centroid, then repeatedly adds the point
+    farthest from those chosen; ties go to the lowest index.
+
+    Parameters
+    ----------
+    points : ndarray (n, d)
+        Points to choose from.
+    k : int
+        How many, 1 <= k <= n.
+
+    Returns
+    -------
+    ndarray (k,) of int
+    """
+    pts = np.asarray(points, dtype=float)
+    n = pts.shape[0]
+    if not 1 <= k <= n:
+        raise AssignmentError(f"need 1 <= k <= {n} centres, got {k}")
+    chosen = np.empty(k, dtype=int)
+    chosen[0] = int(np.argmin(np.sum((pts - pts.mean(axis=0)) ** 2, axis=1)))
+    gap = np.sum((pts - pts[chosen[0]]) ** 2, axis=1)
+    for i in range(1, k):
+        chosen[i] = int(np.argmax(gap))
+        gap = np.minimum(gap, np.sum((pts - pts[chosen[i]]) ** 2, axis=1))
+    return chosen
 
 
-def _sinkhorn(
-    log_kernel: np.ndarray, log_rows: np.ndarray, g: np.ndarray, iters: int = 200
-) -> tuple[np.ndarray, np.ndarray]:
-    f = np.zeros(log_kernel.shape[0])
-    for it in range(iters):
-        f = log_rows - _lse(log_kernel + g[None, :], axis=1)
-        g = -_lse(log_kernel + f[:, None], axis=0)
-        if it % 10 == 9:
-            rows = np.exp(_lse(log_kernel + f[:, None] + g[None, :], axis=1))
-            if np.max(np.abs(rows - np.exp(log_rows))) < 1e-6:
-                break
-    return np.exp(log_kernel + f[:, None] + g[None, :]), g
+@dataclass(frozen=True)
+class TpsBasis:
+    """Thin plate splines with fixed centres, fitted by least squares on fixed points.
+
+    The reduced-centre TPS (Donato & Belongie, ECCV 2002, "simple subset"):
+    among the splines :math:`f(p) = \\sum_{c} w_c U(|p - c|) + a_0 + A p` whose
+    centres are a subset ``c`` of the control points ``v``, minimise eq. (39)'s
+    energy in Chui & Rangarajan's form,
+
+    .. math::
+        \\sum_i |y_i - f(v_i)|^2 + \\lambda\\, w^T K_{cc} w,
+        \\quad P_c^T w = 0,
+
+    so :math:`\\lambda` weighs the same bending energy :math:`w^T K w` as in
+    :func:`fit_tps`. With all control points as centres the minimiser is
+    :func:`fit_tps`'s.
+
+    Factored once for all targets and all :math:`\\lambda`: the side condition
+    goes by :math:`w = Q_2 \\gamma` (:math:`Q_2` an orthonormal basis of the null
+    space of :math:`P_c^T`); :math:`Q_2^T K_{cc} Q_2 = E^T E` (positive
+    definite, the kernel being conditionally positive definite); the design
+    matrix :math:`B = [U_{vc} Q_2, P_v] = Q_B R`; and the SVD :math:`[E, 0]
+    R^{-1} = U \\Sigma V^T`. Then the coefficients are :math:`[\\gamma; a] =
+    R^{-1} V D V^T Q_B^T y` and the fitted values :math:`f(v) = Q_B V D V^T
+    Q_B^T y` with :math:`D = \\mathrm{diag}(1 / (1 + \\lambda \\sigma_i^2))`: two
+    thin matrix products per fit, no factorisation.
+
+    Build with :meth:`build`.
+
+    Attributes
+    ----------
+    centres : ndarray (k, d)
+        Spline centres.
+    null : ndarray (k, k - d - 1)
+        :math:`Q_2`.
+    basis : ndarray (n, k)
+        :math:`H = Q_B V`, orthonormal columns.
+    coef_map : ndarray (k, k)
+        :math:`R^{-1} V`.
+    sigma2 : ndarray (k,)
+        :math:`\\sigma_i^2`, zero past the rank of :math:`E`.
+    """
+
+    centres: np.ndarray
+    null: np.ndarray
+    basis: np.ndarray
+    coef_map: np.ndarray
+    sigma2: np.ndarray
+
+    @classmethod
+    def build(cls, source: np.ndarray, centres: np.ndarray) -> TpsBasis:
+        """Factor the reduced TPS of control points ``source`` (n, d) with ``centres`` (k, d)."""
+        v = np.asarray(source, dtype=float)
+        c = np.asarray(centres, dtype=float)
+        if v.ndim != 2 or c.ndim != 2 or v.shape[1] != c.shape[1] or v.shape[1] not in (2, 3):
+            raise AssignmentError(
+                f"source and centres must be (n, d) and (k, d), d = 2 or 3; "
+                f"got {v.shape} and {c.shape}"
+            )
+        k, d = c.shape
+        if k > v.shape[0]:
+            raise AssignmentError(f"more centres ({k}) than control points ({v.shape[0]})")
+        P_c = np.hstack([np.ones((k, 1)), c])
+        if np.linalg.matrix_rank(P_c) < d + 1:
+            raise AssignmentError(
+                f"TPS control points must span {d}D (at least {d + 1} points, not all on one "
+                f"{'line' if d == 2 else 'plane'}); for a flat formation match in 2D"
+            )
+        if k > 1 and cKDTree(c).query(c, k=2)[0][:, 1].min() == 0:
+            raise AssignmentError("repeated TPS centres")
+        null = np.linalg.qr(P_c, mode="complete")[0][:, d + 1 :]
+        s = null.T @ _kernel(cdist(c, c), d) @ null
+        evals, evecs = np.linalg.eigh((s + s.T) / 2)
+        bend = np.sqrt(np.clip(evals, 0.0, None))[:, None] * evecs.T
+        design = np.hstack([_kernel(cdist(v, c), d) @ null, np.ones((len(v), 1)), v])
+        q_b, r_b = np.linalg.qr(design)
+        diag = np.abs(np.diag(r_b))
+        if diag.min() <= 1e-12 * diag.max():
+            raise AssignmentError(
+                "TPS least-squares fit is singular (repeated or degenerate control points)"
+            )
+        g = solve_triangular(r_b, np.hstack([bend, np.zeros((k - d - 1, d + 1))]).T, trans="T").T
+        _, sigma, vt = np.linalg.svd(g, full_matrices=True)
+        sigma2 = np.zeros(k)
+        sigma2[: sigma.size] = sigma**2
+        return cls(
+            centres=c,
+            null=null,
+            basis=q_b @ vt.T,
+            coef_map=solve_triangular(r_b, vt.T),
+            sigma2=sigma2,
+        )
+
+    def _spectrum(self, target: np.ndarray, lam: float) -> np.ndarray:
+        if lam < 0:
+            raise AssignmentError(f"lam must be non-negative, got {lam}")
+        z = self.basis.T @ np.asarray(target, dtype=float)
+        return z / (1.0 + lam * self.sigma2)[:, None]
+
+    def values(self, target: np.ndarray, lam: float) -> np.ndarray:
+        """The fit to ``target`` (n, d) evaluated at the control points, (n, d)."""
+        return self.basis @ self._spectrum(target, lam)
+
+    def fit(self, target: np.ndarray, lam: float) -> TpsWarp:
+        """The fit to ``target`` (n, d) as a :class:`TpsWarp`, to evaluate anywhere."""
+        coef = self.coef_map @ self._spectrum(target, lam)
+        r = self.null.shape[1]
+        return TpsWarp(centres=self.centres, weights=self.null @ coef[:r], affine=coef[r:])
+
+
+def fit_tps_reduced(
+    source: np.ndarray, target: np.ndarray, centres: np.ndarray, lam: float = 0.0
+) -> TpsWarp:
+    """Least-squares TPS fit with the given centres; see :class:`TpsBasis`.
+
+    Parameters
+    ----------
+    source : ndarray (n, d)
+        Control points :math:`v_i`, d = 2 or 3 [m].
+    target : ndarray (n, d)
+        Their images :math:`y_i` [m].
+    centres : ndarray (k, d)
+        Spline centres, d + 1 <= k <= n, usually a subset of ``source``.
+    lam : float
+        Regularisation :math:`\\lambda >= 0`, as in :func:`fit_tps`.
+
+    Returns
+    -------
+    TpsWarp
+    """
+    return TpsBasis.build(source, centres).fit(target, lam)
+
+
+# Below this fraction of the start temperature the correspondences are local and the
+# global shape of the match is settled (measured on rotated, bent grids: cooling faster
+# from here on changed no assignment), so the schedule speeds up.
+_LOCAL_TEMPERATURE = 1e-2
+_FAST_COOLING = 0.6
+
+
+def _schedule(t0: float, t_final: float, cooling: float) -> np.ndarray:
+    """Temperatures: ``t0 * cooling**k`` to ``_LOCAL_TEMPERATURE * t0``, then faster."""
+    t_switch = max(_LOCAL_TEMPERATURE * t0, t_final)
+    slow = t0 * cooling ** np.arange(int(np.ceil(np.log(t_switch / t0) / np.log(cooling))) + 1)
+    fast_steps = int(np.ceil(np.log(t_final / slow[-1]) / np.log(_FAST_COOLING)))
+    fast = slow[-1] * _FAST_COOLING ** np.arange(1, max(fast_steps, 0) + 1)
+    return np.concatenate([slow, fast])
 
 
 def match_tps(
@@ -450,14 +616,19 @@ def match_tps(
     lam: float = 0.0,
     dims: int | None = None,
     lam_init: float = 1.0,
+    max_centres: int = 150,
+    cooling: float = 0.9,
 ) -> TpsMatch:
     """Match drones to slots with TPS-RPM-style annealing, then one drone per slot.
 
     Alternates soft correspondences :math:`M_{ij} \\propto
-    \\exp(-|x_j - f(v_i)|^2 / T)` (Sinkhorn-normalised, outlier row for the
-    m - n empty slots) with fitting :math:`f` to the targets :math:`\\sum_j
-    M_{ij} x_j` by :func:`fit_tps`, lowering T; finally assigns by
-    ``linear_sum_assignment`` on the distances :math:`|f(v_i) - x_j|`.
+    \\exp(-|x_j - f(v_i)|^2 / T)` (Sinkhorn-normalised with an outlier row for
+    the m - n empty slots, :func:`formflight.planning.sinkhorn.soft_correspondence`)
+    with fitting :math:`f` to the targets :math:`\\sum_j M_{ij} x_j` (a TPS
+    with at most ``max_centres`` centres, :class:`TpsBasis`, exactly
+    :func:`fit_tps` when n <= ``max_centres``), lowering T by ``cooling``;
+    finally assigns by ``linear_sum_assignment`` on the distances
+    :math:`|f(v_i) - x_j|`. Schedule and approximations: module docstring.
 
     Parameters
     ----------
@@ -473,6 +644,11 @@ def match_tps(
         else the array width.
     lam_init : float
         Extra regularisation at the starting temperature, annealed to 0.
+    max_centres : int
+        Most TPS centres; beyond it, centres are a farthest-point sample of the
+        drones.
+    cooling : float
+        Temperature factor per step, in (0, 1).
 
     Returns
     -------
@@ -491,36 +667,44 @@ def match_tps(
         dims = 2 if width == 2 or np.ptp(p[:, 2]) == 0 else 3
     if dims not in (2, 3) or dims > width:
         raise AssignmentError(f"dims must be 2 or 3 (at most the width {width}), got {dims}")
+    if not 0 < cooling < 1:
+        raise AssignmentError(f"cooling must be in (0, 1), got {cooling}")
+    if lam < 0:
+        raise AssignmentError(f"lam must be non-negative, got {lam}")
     n, m = p.shape[0], s.shape[0]
     centre = s[:, :dims].mean(axis=0)
     scale = float(np.sqrt(np.mean(np.sum((s[:, :dims] - centre) ** 2, axis=1)))) or 1.0
     v = (p[:, :dims] - centre) / scale
     x = (s[:, :dims] - centre) / scale
 
-    spacing = pdist(x)
+    if n < dims + 1 or np.linalg.matrix_rank(np.hstack([np.ones((n, 1)), v])) < dims + 1:
+        raise AssignmentError(
+            f"TPS control points must span {dims}D (at least {dims + 1} points, not all on one "
+            f"{'line' if dims == 2 else 'plane'}); for a flat formation match in 2D"
+        )
+    pick = np.arange(n) if n <= max_centres else farthest_point_centres(v, max_centres)
+    basis = TpsBasis.build(v, v[pick])
+
+    spacing = cKDTree(x).query(x, k=2)[0][:, 1] if m > 1 else np.ones(1)
     spacing = spacing[spacing > 0]
     # Above T = 2 * (largest slot variance) the soft targets collapse onto the centroid
     # and stay there, so annealing starts just below that.
     t0 = max(float(np.linalg.eigvalsh(np.cov(x.T, bias=True)).max()), 1e-2)
     t_final = max((0.05 * (spacing.min() if spacing.size else 1.0)) ** 2, 1e-4 * t0)
-    temps = t0 * 0.9 ** np.arange(int(np.ceil(np.log(t_final / t0) / np.log(0.9))) + 1)
+    temps = _schedule(t0, t_final, cooling)
 
-    log_rows = np.zeros(n + 1 if m > n else n)
-    if m > n:
-        log_rows[-1] = np.log(m - n)
-    g = np.zeros(m)
+    potentials = None
     warped = v
-    corr = np.full((n, m), 1.0 / m)
+    soft = None
     for t in temps:
         lam_t = lam + lam_init * t / t0
         for _ in range(2):
-            log_kernel = -cdist(warped, x, "sqeuclidean") / t
-            if m > n:
-                log_kernel = np.vstack([log_kernel, np.zeros((1, m))])
-            full, g = _sinkhorn(log_kernel, log_rows, g)
-            corr = full[:n] / full[:n].sum(axis=1, keepdims=True)
-            warp = fit_tps(v, corr @ x, lam=lam_t)
-            warped = apply_tps(warp, v)
+            soft = soft_correspondence(warped, x, float(t), potentials)
+            potentials = soft.f
+            warped = basis.values(barycentres(soft.plan, x, n), lam_t)
+    assert soft is not None
+    drones = soft.plan[:n].tocsr()
+    corr = csr_matrix(drones.multiply(1.0 / np.asarray(drones.sum(axis=1))))
     result = _lsa(cdist(warped, x))
     return TpsMatch(
         assignment=result, warped=warped * scale + centre, correspondence=corr, dims=dims
