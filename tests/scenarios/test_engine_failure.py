@@ -15,6 +15,7 @@ from formflight.io.scenario import builtin_text, load_scenario, parse_scenario
 from formflight.metrics import summarize
 from formflight.metrics.failure import FORMATION_ERROR_THRESHOLD
 from formflight.planning.recovery import FAILURE_DETECTED, SLOT_MOVE, parse_move
+from formflight.simulation import kernel as K
 from formflight.simulation import run
 from formflight.simulation.result import SimResult
 
@@ -63,6 +64,7 @@ def test_the_detector_fires_on_the_failed_drone(
     assert [result.drone_ids[e.drone] for e in detected] == [drone]
 
 
+@pytest.mark.parametrize("controller", ["lqr", "smc"])
 @pytest.mark.parametrize(
     ("name", "expected_moves", "distance"),
     [
@@ -75,8 +77,9 @@ def test_the_scenario_reforms_without_a_collision(
     name: str,
     expected_moves: list[tuple[str, str]],
     distance: float,
+    controller: str,
 ) -> None:
-    result = flights[name, "lqr"]  # the scenario's controller, LQR-I as in Publication IV
+    result = flights[name, controller]
     m = summarize(result)
     swarm = m.to_dict()["swarm"]
     assert swarm["collisions"] == 0
@@ -89,6 +92,24 @@ def test_the_scenario_reforms_without_a_collision(
     assert swarm["moves"] == {"count": len(expected_moves), "distance_m": pytest.approx(distance)}
     assert 0.0 < swarm["reformation_time_s"] < 10.0
     assert swarm["formation_error_after_m"] < FORMATION_ERROR_THRESHOLD
+    # The failed drone fell to the ground: crashed there, with its impact speed.
+    failed = ids.index(swarm["failed_drone"])
+    assert result.status[failed] == K.CRASHED
+    assert result.positions[-1, failed, 2] == pytest.approx(0.0, abs=1e-6)
+    assert result.touchdown_speed[failed] > 1.0
+    # Rule 4: after detection, at every planner tick no healthy setpoint is in the
+    # cylinder of radius safe_distance below and around the failed drone.
+    sc = load_scenario(name)
+    safe = sc.formation.safe_distance  # type: ignore[union-attr]
+    t_detect = next(e.time for e in result.events if e.kind == FAILURE_DETECTED)
+    every = round(sc.simulation.dt_planner / sc.simulation.dt_log)
+    ticks = np.flatnonzero(result.time >= t_detect - 1e-9)
+    ticks = ticks[ticks % every == 0]
+    healthy = [i for i in range(len(ids)) if i != failed]
+    sp = result.position_setpoints[ticks][:, healthy]
+    obstacle = result.positions[ticks, failed][:, None]
+    radial = np.linalg.norm(sp[..., :2] - obstacle[..., :2], axis=-1)
+    assert np.all((radial >= safe - 1e-9) | (sp[..., 2] >= obstacle[..., 2] + safe))
     # The drone now in the leader's slot ends on the mission's last waypoint.
     leader = ids.index(expected_moves[0][0]) if name == "leader-failure" else 0
     np.testing.assert_allclose(result.positions[-1, leader], [6.0, 3.0, 4.0], atol=0.05)
