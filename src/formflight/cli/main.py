@@ -248,6 +248,21 @@ def reconfigure_benchmark_command(
     reconfigure_benchmark(out, as_json, quick, seed)
 
 
+@app.command("reconfigure-scale")
+def reconfigure_scale_command(
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    sizes: Annotated[str, typer.Option(help="Comma-separated numbers of drones.")] = "1000,5000",
+    methods: Annotated[str, typer.Option(help="Comma-separated methods.")] = "distance,time,tps",
+    dims: Annotated[int, typer.Option(help="3 (z varies) or 2 (flat).")] = 3,
+    repeats: Annotated[int, typer.Option(help="Timed runs per case (median).", min=1)] = 3,
+    seed: Annotated[int, typer.Option(help="Seeds the random instances.", min=0)] = 0,
+) -> None:
+    """Median time of distance, time and tps assignment at n = 1,000 and 5,000 (m = n)."""
+    from formflight.cli.reconfigure_scale import reconfigure_scale
+
+    reconfigure_scale(out, err, as_json, sizes, methods, dims, repeats, seed)
+
+
 @app.command("bench")
 def bench_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
