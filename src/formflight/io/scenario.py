@@ -25,6 +25,7 @@ from formflight.io.schema import (
     DroneSpec,
     FailureDetectionSpec,
     FormationSpec,
+    LandingSpec,
     MetricsSpec,
     MismatchSpec,
     NoiseSpec,
@@ -117,6 +118,7 @@ class Scenario:
     formation: FormationSpec | None = None
     failure_detection: FailureDetectionSpec | None = None
     deck: Deck | None = None
+    landing: LandingSpec | None = None
     case: str = "nominal"
     cases: tuple[str, ...] = ("nominal",)
 
@@ -315,12 +317,31 @@ def _resolve(spec: ScenarioSpec, text: str, source: str) -> Scenario:
         formation=spec.formation,
         failure_detection=spec.failure_detection,
         deck=deck,
+        landing=spec.landing,
     )
 
 
 def _deck(source: str, spec: ScenarioSpec, drones: list[DroneSetup]) -> Deck | None:
     """The scenario's deck; pads need one and must lie on it."""
     d = spec.deck
+    if spec.landing is not None:
+        if d is None or spec.formation is None:
+            raise ScenarioError(f"{source}: landing: needs a [deck] and a [formation] table")
+        for i, drone in enumerate(drones):
+            if drone.pad is None:
+                raise ScenarioError(f"{source}: drones.list[{i}].pad: missing (landing needs one)")
+        by_id = {drone.id: drone for drone in drones}
+        for i, drone in enumerate(drones):
+            if drone.parent is None or drone.offset is None or drone.pad is None:
+                continue
+            parent_pad = by_id[drone.parent].pad
+            assert parent_pad is not None
+            want = [*(drone.pad - parent_pad), 0.0]
+            if not np.allclose(drone.offset, want, atol=1e-9):
+                raise ScenarioError(
+                    f"{source}: drones.list[{i}].offset: {list(drone.offset)} must be the pad's "
+                    f"offset to its parent's pad, {want}, so that it lands on its pad"
+                )
     for i, drone in enumerate(drones):
         if drone.pad is None:
             continue

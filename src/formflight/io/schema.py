@@ -230,6 +230,23 @@ class DeckSpec(_Strict):
     sway: OscillationSpec = OscillationSpec()
 
 
+class LandingSpec(_Strict):
+    """``[landing]``: land the formation on its pads on the deck (``planning.landing``).
+
+    Every default is ours (docs/landing.md).
+    """
+
+    approach_height: Positive = 1.5  # m above the deck while approaching
+    align_tolerance: Positive = 0.05  # m, leader's horizontal pad error to start down
+    align_time: NonNegative = 1.0  # s held within the tolerance
+    descent_time_constant: Positive = 1.5  # s, exponential part of the descent
+    touchdown_speed: Positive = 0.1  # m/s relative to the deck, the last part
+    overshoot: Positive = 0.1  # m below the surface the profile ends
+    integral_gain: NonNegative = 0.5  # 1/s, on the measured pad error
+    integral_radius: Positive = 0.5  # m, pad error below which the integral runs
+    integral_limit: Positive = 0.5  # m
+
+
 class RotorFailureSpec(_Strict):
     """``[[events]] type = "rotor_failure"``: an engine stops for good."""
 
@@ -276,5 +293,6 @@ class ScenarioSpec(_Strict):
     formation: FormationSpec | None = None
     failure_detection: FailureDetectionSpec | None = None
     deck: DeckSpec | None = None
+    landing: LandingSpec | None = None
     drones: DronesSpec
     events: list[EventSpec] = []

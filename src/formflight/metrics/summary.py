@@ -9,8 +9,10 @@ from typing import Any
 
 import numpy as np
 
+from formflight.io.scenario import parse_scenario
 from formflight.metrics import energy, separation
 from formflight.metrics.failure import FailureMetrics, failure_metrics, has_failure
+from formflight.metrics.landing import LandingMetrics, landing_metrics
 from formflight.metrics.step import StepMetrics, step_metrics
 from formflight.simulation import kernel
 from formflight.simulation.result import SimResult
@@ -71,6 +73,7 @@ class Metrics:
     swarm: SwarmMetrics
     drones: tuple[DroneMetrics, ...]
     failure: FailureMetrics | None = None
+    landing: LandingMetrics | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """``{"swarm": {...}, "drones": [{...}, ...]}`` for JSON, NaN and inf as None.
@@ -80,6 +83,8 @@ class Metrics:
         swarm = self.swarm.to_dict()
         if self.failure is not None:
             swarm |= self.failure.to_dict()
+        if self.landing is not None:
+            swarm |= self.landing.to_dict()
         return {"swarm": swarm, "drones": [d.to_dict() for d in self.drones]}
 
 
@@ -158,7 +163,17 @@ def summarize(result: SimResult, collision_distance: float | None = None) -> Met
         crashed=int(np.sum((status == kernel.CRASHED) | (status == kernel.DIVERGED))),
     )
     failure = failure_metrics(result, collision_distance) if has_failure(result) else None
-    return Metrics(swarm=swarm, drones=drones, failure=failure)
+    return Metrics(swarm=swarm, drones=drones, failure=failure, landing=_landing(result))
+
+
+def _landing(result: SimResult) -> LandingMetrics | None:
+    """Landing metrics where the scenario has pads on a deck."""
+    if "[deck]" not in result.scenario_text:  # no need to parse the file again
+        return None
+    scenario = parse_scenario(result.scenario_text, result.scenario_name, result.case)
+    if scenario.deck is None or any(d.pad is None for d in scenario.drones):
+        return None
+    return landing_metrics(result, np.array([d.pad for d in scenario.drones]))
 
 
 def _swarm_settling(step: StepMetrics) -> tuple[float, float]:

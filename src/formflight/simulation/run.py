@@ -53,7 +53,7 @@ def mismatched_plants(scenario: Scenario, rng: np.random.Generator) -> tuple[Qua
     return tuple(plants)
 
 
-def default_planner(scenario: Scenario) -> Planner:
+def default_planner(scenario: Scenario, controller: str | None = None) -> Planner:
     """The scenario's high-level controller: its formation tree, else the waypoint lists."""
     waypoints = WaypointPlanner(
         [d.waypoint_times for d in scenario.drones],
@@ -64,8 +64,19 @@ def default_planner(scenario: Scenario) -> Planner:
         return waypoints
     tree = tree_from_drones(scenario.drones, form.coupling)
     start = np.array([[*d.initial_position, d.initial_yaw] for d in scenario.drones])
+    leader_planner: object = waypoints
+    if scenario.landing is not None and scenario.deck is not None:
+        # Here, not at the top: planning.landing flies probes through this module.
+        from formflight.planning.landing import landing_guidance
+
+        leader_planner = landing_guidance(scenario, tree.root, controller)
     hierarchy = HierarchyPlanner(
-        tree, waypoints, start, scenario.simulation.dt_planner, form.max_speed, form.safe_distance
+        tree,
+        leader_planner,
+        start,
+        scenario.simulation.dt_planner,
+        form.max_speed,
+        form.safe_distance,
     )
     if scenario.failure_detection is None:
         return hierarchy
@@ -129,7 +140,7 @@ def run(
     plants = mismatched_plants(scenario, rng)
     design = design_controller(scenario.controller, scenario.model, sim.dt_control, controller)
     if planner is None:
-        planner = default_planner(scenario)
+        planner = default_planner(scenario, controller)
 
     state = np.zeros((n, L.N_STATE))
     for i, d in enumerate(scenario.drones):

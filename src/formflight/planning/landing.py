@@ -1,0 +1,281 @@
+"""Soft landing of a formation on a moving, oscillating deck (Publication III, section 5.3).
+
+The thesis's leader "takes the feedback of translational coordinates from the
+movable surface and adjusts its position accordingly", and each follower
+tracks the leader's trail with its offset. It gives no guidance law; this one
+is ours (docs/landing.md):
+
+1. **Approach.** The leader's target is its pad on the deck, ``approach_height``
+   above the deck's surface. It flies there under the formation's travel speed
+   limit; the followers, loosely coupled, follow at their offsets, which are
+   the pads' offsets, so each arrives over its own pad.
+2. **Align.** The leader measures its pad's position and its own (GPS-like,
+   every planner tick). Once its horizontal error stays within
+   ``align_tolerance`` for ``align_time`` it starts down.
+3. **Descend.** Its height above the deck follows ``h' = -max(touchdown_speed,
+   h / descent_time_constant)``: exponential from the approach height, then
+   a constant ``touchdown_speed`` relative to the deck, to ``overshoot``
+   below the surface so that contact is certain.
+
+Tracking a moving target with position setpoints alone lags. The deck's
+motion is a ramp plus sinusoids, so the leader pre-compensates it with the
+closed loop's own response, identified once by flying one drone of the same
+plant and controller (``identify_response``): the ramp is led by the loop's
+lag time, each sinusoid is scaled by ``1/|G(jw)|`` and advanced by
+``-arg G(jw)``. An integral of the measured pad error (gain ``integral_gain``)
+removes what the model misses. The leader is given the deck's motion model
+(velocity, heave and sway); a real deck would need an estimator for it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from formflight.dynamics import layout as L
+from formflight.dynamics.deck import DS_X, DS_Y, Deck
+from formflight.io.scenario import Scenario
+from formflight.io.schema import LandingSpec, MismatchSpec, NoiseSpec
+from formflight.planning.base import Inbox
+
+APPROACH, ALIGN, DESCEND = 0, 1, 2
+PHASE_NAMES = ("approach", "align", "descend")
+# Identification: a 0.1 m probe (small enough to stay linear), six periods of
+# which the last three are fitted, a 10 s ramp of 0.5 m/s.
+_PROBE_AMPLITUDE = 0.1
+_PROBE_PERIODS, _FIT_PERIODS = 6, 3
+_RAMP_SPEED, _RAMP_TIME = 0.5, 10.0
+_HOVER = (0.0, 0.0, 5.0)
+
+
+@dataclass(frozen=True)
+class LoopResponse:
+    """How one drone's closed loop follows a moving position setpoint.
+
+    Attributes
+    ----------
+    lag_xy, lag_z : float
+        Steady lag behind a ramp, horizontal and vertical: position trails the
+        setpoint by ``speed * lag`` [s].
+    gain_y, gain_z : complex
+        Frequency response ``G(jw)`` of y at the sway and z at the heave
+        frequency (1 where the deck does not oscillate).
+    """
+
+    lag_xy: float
+    lag_z: float
+    gain_y: complex
+    gain_z: complex
+
+
+class _Probe:
+    """A planner that flies one drone along a given setpoint function of time."""
+
+    def __init__(self, setpoint: Callable[[float], np.ndarray]) -> None:
+        self._f = setpoint
+
+    def setpoints(self, inbox: Inbox) -> np.ndarray:
+        return np.asarray(self._f(inbox.time), dtype=float).reshape(1, L.N_SETPOINT)
+
+
+def _probe_scenario(scenario: Scenario, duration: float) -> Scenario:
+    """One nominal drone of the scenario's plant and controller, hovering clear of everything."""
+    d = dataclasses.replace(
+        scenario.drones[0], initial_position=np.array(_HOVER), initial_yaw=0.0, parent=None,
+        offset=None, pad=None,
+    )  # fmt: skip
+    step = scenario.simulation.dt_planner
+    return scenario.replace(
+        drones=(d,),
+        formation=None,
+        deck=None,
+        landing=None,
+        failure_detection=None,
+        rotor_failures=(),
+        winds=(),
+        noise=NoiseSpec(),
+        mismatch=MismatchSpec(),
+        duration=math.ceil(duration / step) * step,
+    )
+
+
+def identify_response(
+    scenario: Scenario, deck: Deck, controller: str | None = None
+) -> LoopResponse:
+    """Identify the closed loop's ramp lag and its gains at the deck's frequencies by simulation.
+
+    Flies one drone of the scenario's plant, controller and rates (nominal,
+    no noise) along a ramp in x and z and along sinusoids in y and z at the
+    sway and heave frequencies; the gains are least-squares fits of the last
+    periods.
+    """
+    from formflight.simulation.run import run  # here: the simulator imports planning
+
+    def ramp(axis: int) -> float:
+        sp = np.array([*_HOVER, 0.0])
+
+        def f(t: float) -> np.ndarray:
+            out = sp.copy()
+            out[axis] += _RAMP_SPEED * t
+            return out
+
+        res = run(_probe_scenario(scenario, _RAMP_TIME), controller, _Probe(f))
+        tail = res.time > _RAMP_TIME - 2.0
+        lag = _RAMP_SPEED * res.time[tail] + _HOVER[axis] - res.positions[tail, 0, axis]
+        return float(lag.mean() / _RAMP_SPEED)
+
+    def gain(axis: int, frequency: float) -> complex:
+        if frequency <= 0.0:
+            return complex(1.0)
+        w = 2.0 * math.pi * frequency
+        sp = np.array([*_HOVER, 0.0])
+
+        def f(t: float) -> np.ndarray:
+            out = sp.copy()
+            out[axis] += _PROBE_AMPLITUDE * math.sin(w * t)
+            return out
+
+        periods = _PROBE_PERIODS / frequency
+        res = run(_probe_scenario(scenario, periods), controller, _Probe(f))
+        t = res.time
+        tail = t > periods - _FIT_PERIODS / frequency
+        basis = np.column_stack([np.sin(w * t[tail]), np.cos(w * t[tail]), np.ones(tail.sum())])
+        (a, b, _), *_ = np.linalg.lstsq(basis, res.positions[tail, 0, axis] - _HOVER[axis])
+        return complex(a, b) / _PROBE_AMPLITUDE
+
+    return LoopResponse(
+        lag_xy=ramp(L.SP_X),
+        lag_z=ramp(L.SP_Z),
+        gain_y=gain(L.SP_Y, deck.sway_frequency if deck.sway_amplitude > 0 else 0.0),
+        gain_z=gain(L.SP_Z, deck.heave_frequency if deck.heave_amplitude > 0 else 0.0),
+    )
+
+
+def compensated_pad(deck: Deck, response: LoopResponse, t: float) -> np.ndarray:
+    """The setpoint ``[x, y, z]`` whose closed-loop response is the deck's centre at time t.
+
+    Each part of the deck's motion is inverted through ``response``: the ramp
+    led by the lag, each sinusoid scaled by ``1/|G|`` and shifted by ``-arg G``.
+    """
+    x0, y0, z0 = deck.position
+    vx, vy = deck.velocity
+    ws = 2.0 * math.pi * deck.sway_frequency
+    wh = 2.0 * math.pi * deck.heave_frequency
+    gy, gz = response.gain_y, response.gain_z
+    sway = deck.sway_amplitude / abs(gy) * math.sin(ws * t + deck.sway_phase - np.angle(gy))
+    heave = deck.heave_amplitude / abs(gz) * math.sin(wh * t + deck.heave_phase - np.angle(gz))
+    lead = t + response.lag_xy
+    return np.array([x0 + vx * lead, y0 + vy * lead + sway, z0 + heave])
+
+
+def descent_height(spec: LandingSpec, s: float) -> float:
+    """Height above the deck ``s`` seconds into the descent [m] (rule 3; negative below it).
+
+    ``h' = -h / tau`` from the approach height down to ``h* = v tau``, then
+    ``h' = -v`` (``v`` the touchdown speed), and it stops ``overshoot`` below
+    the surface.
+    """
+    h0, tau, v = spec.approach_height, spec.descent_time_constant, spec.touchdown_speed
+    knee = min(v * tau, h0)
+    s_knee = tau * math.log(h0 / knee)
+    if s < 0.0:
+        return h0
+    if s < s_knee:
+        return h0 * math.exp(-s / tau)
+    return max(knee - v * (s - s_knee), -spec.overshoot)
+
+
+class LandingGuidance:
+    """The leader's mission: approach, align over and descend onto its pad (rules 1-3).
+
+    A leader planner for ``HierarchyPlanner``: only the leader's row of its
+    ``(N, 4)`` output is meaningful.
+
+    Parameters
+    ----------
+    deck : Deck
+    response : LoopResponse
+        From ``identify_response``.
+    spec : LandingSpec
+    leader : int
+        Index of the leader.
+    pad : ndarray (2,)
+        The leader's pad relative to the deck centre [m].
+    n_drones : int
+    dt : float
+        Planner period [s].
+    """
+
+    def __init__(
+        self,
+        deck: Deck,
+        response: LoopResponse,
+        spec: LandingSpec,
+        leader: int,
+        pad: np.ndarray,
+        n_drones: int,
+        dt: float,
+    ) -> None:
+        self.deck = deck
+        self.response = response
+        self.spec = spec
+        self.leader = leader
+        self.pad = np.asarray(pad, dtype=float)
+        self._n = n_drones
+        self._dt = dt
+        self.phase = APPROACH
+        self._aligned_since = math.inf
+        self.descent_start = math.nan
+        self._integral = np.zeros(2)
+
+    def setpoints(self, inbox: Inbox) -> np.ndarray:
+        """The leader's setpoint for this tick, in row ``leader`` of an ``(N, 4)`` array."""
+        t = inbox.time
+        spec = self.spec
+        me = inbox.own_state[self.leader]
+        centre = self.deck.state(t)
+        error = centre[[DS_X, DS_Y]] + self.pad - me[[L.X, L.Y]]
+        near = float(np.linalg.norm(error)) < spec.integral_radius
+        if near:
+            limit = spec.integral_limit
+            self._integral = np.clip(self._integral + spec.integral_gain * error * self._dt,
+                                     -limit, limit)  # fmt: skip
+        if self.phase == APPROACH and near:
+            self.phase = ALIGN
+        if self.phase == ALIGN:
+            aligned = np.linalg.norm(error) <= spec.align_tolerance
+            self._aligned_since = min(self._aligned_since, t) if aligned else math.inf
+            if t - self._aligned_since >= spec.align_time:
+                self.phase = DESCEND
+                self.descent_start = t
+        s = t - self.descent_start if self.phase == DESCEND else -1.0
+        # The height profile is led by the vertical lag, like the deck's ramp.
+        h = descent_height(spec, s + self.response.lag_z if s >= 0.0 else s)
+        target = compensated_pad(self.deck, self.response, t)
+        out = np.zeros((self._n, L.N_SETPOINT))
+        out[self.leader, :2] = target[:2] + self.pad + self._integral
+        out[self.leader, 2] = target[2] + h
+        return out
+
+
+def landing_guidance(
+    scenario: Scenario, leader: int, controller: str | None = None
+) -> LandingGuidance:
+    """The scenario's landing guidance for its leader, with the loop response identified."""
+    if scenario.deck is None or scenario.landing is None:
+        raise ValueError("landing guidance needs a scenario with [deck] and [landing]")
+    pad = scenario.drones[leader].pad
+    assert pad is not None  # the scenario loader checks every drone has one
+    return LandingGuidance(
+        scenario.deck,
+        identify_response(scenario, scenario.deck, controller),
+        scenario.landing,
+        leader,
+        pad,
+        scenario.n_drones,
+        scenario.simulation.dt_planner,
+    )
