@@ -35,7 +35,10 @@ def test_scenarios_lists_builtins_one_line_each() -> None:
     assert res.returncode == 0
     lines = res.stdout.strip().splitlines()
     assert [ln.split()[0] for ln in lines] == [
+        "engine-failure",
         "hierarchical-formation",
+        "leader-failure",
+        "moving-platform-landing",
         "step-response",
         "waypoints",
     ]
