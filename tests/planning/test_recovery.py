@@ -172,6 +172,9 @@ def test_slot_move_events_round_trip() -> None:
     event = Event(15.3, SLOT_MOVE, 4, move_detail(move, names))
     assert event.detail == "slot F1 -> S1, 1.118034 m"
     assert parse_move(event, names) == move
+    spaced = ("lead one", "sub leader", "c")  # ids may hold spaces
+    move = SlotMove(2, 1, 0, 2.5)
+    assert parse_move(Event(1.0, SLOT_MOVE, 2, move_detail(move, spaced)), spaced) == move
 
 
 def _states(pos: np.ndarray) -> np.ndarray:

@@ -113,15 +113,16 @@ def reform(tree: FormationTree, failed: int) -> tuple[FormationTree, list[SlotMo
         holder[upper] = lower
         distance = float(np.linalg.norm(tree.offset[lower]))
         moves.append(SlotMove(lower, lower, upper, distance))
+    slots = np.flatnonzero(tree.active)
+    slots = slots[slots != path[-1]]  # the leaf slot at the end is given up
+    # Each slot keeps its parent slot, offset and coupling; its holder inherits them.
+    up = tree.parent[slots]
     parent = np.full(tree.n_drones, DETACHED)
+    parent[holder[slots]] = np.where(up < 0, -1, holder[np.maximum(up, 0)])
     offset = np.zeros_like(tree.offset)
+    offset[holder[slots]] = tree.offset[slots]
     tight = tree.tight.copy()
-    slots = [s for s in np.flatnonzero(tree.active) if s != path[-1]]
-    for s in slots:
-        d = holder[s]
-        parent[d] = -1 if tree.parent[s] < 0 else holder[tree.parent[s]]
-        offset[d] = tree.offset[s]
-        tight[d] = tree.tight[s]
+    tight[holder[slots]] = tree.tight[slots]
     return FormationTree(parent, offset, tight), moves
 
 
@@ -130,7 +131,7 @@ def move_detail(move: SlotMove, names: tuple[str, ...]) -> str:
     return f"slot {names[move.slot_from]} -> {names[move.slot_to]}, {move.distance:.6f} m"
 
 
-_MOVE = re.compile(r"slot (\S+) -> (\S+), (\S+) m")
+_MOVE = re.compile(r"slot (.+?) -> (.+), (\S+) m")
 
 
 def parse_move(event: Event, names: tuple[str, ...]) -> SlotMove:
