@@ -121,7 +121,7 @@ def test_truncated_sinkhorn_equals_dense(n, m, t):
     np.testing.assert_allclose(cut.plan.toarray(), dense, atol=(n + 1) * np.exp(-12.0 + 2.0))
     assert cut.row_error < 1e-12
     np.testing.assert_allclose(cut.plan.sum(axis=0), 1.0, atol=1e-12)
-    targets = barycentres(cut.plan, slots, n)
+    targets = barycentres(cut, slots, n)
     expected = dense[:n] @ slots / dense[:n].sum(axis=1)[:, None]
     np.testing.assert_allclose(targets, expected, atol=1e-4)
 

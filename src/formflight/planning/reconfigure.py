@@ -40,15 +40,31 @@ Choices that are ours, not the thesis's:
   temperatures are dimensionless. The regularisation is annealed,
   ``lam_k = lam + lam_init * T_k / T_0``, so that the warp is nearly affine at
   high temperature, as in TPS-RPM; it ends at ``lam``.
-* Soft correspondences come from log-domain Sinkhorn with marginals: each
-  drone 1, each slot 1, and one outlier row of mass ``m - n`` at zero cost
-  collecting the slots left empty. Drones have no outlier column: every
-  surviving drone must get a slot.
+* Soft correspondences: an entropic plan with marginals each drone 1, each
+  slot 1, and one outlier row of mass ``m - n`` at zero cost collecting the
+  slots left empty (drones have no outlier column: every surviving drone must
+  get a slot), by Sinkhorn on a sparse, truncated kernel
+  (:mod:`formflight.planning.sinkhorn`): per warp update one exact log-domain
+  column update, then at most 3 scaling sweeps (a fixed small number, as in
+  TPS-RPM), the potentials carried from step to step as warm starts. Kernel
+  entries below ``exp(-12)`` of their column's largest are dropped, so at low
+  temperature only near neighbours are kept.
 * Annealing schedule: ``T_0`` the slots' largest variance (just below the
-  temperature at which all soft targets collapse onto the centroid), rate
-  0.9, two warp/correspondence alternations per temperature, down to
-  ``T_final = max((0.05 * smallest slot spacing)**2, 1e-4 * T_0)``; Sinkhorn
-  stops at row-sum error 1e-6 or 200 sweeps.
+  temperature at which all soft targets collapse onto the centroid), two
+  warp/correspondence alternations per temperature, cooling by 0.9 down to
+  ``1e-2 T_0``, then by 0.6 (the correspondences are local by then: on
+  rotated, bent grids the faster tail changed no assignment, while cooling
+  faster above it did), down to ``T_final = max((0.05 * smallest slot
+  spacing)**2, 1e-4 * T_0)``.
+* The warp is a TPS on at most 150 centres (:class:`TpsBasis`): all drones
+  when n <= 150, which is exactly :func:`fit_tps`; otherwise a farthest-point
+  sample of the drones (:func:`farthest_point_centres`), the spline fitted by
+  least squares to all n targets with the same bending penalty ``lam * w^T K
+  w`` (the reduced-centre TPS of Donato & Belongie, ECCV 2002). At ``lam = 0``
+  the reduced warp is then the least-squares spline on those centres, not an
+  interpolant. Its factorisation is done once; each fit is two thin matrix
+  products.
+* Everything runs in a fixed order, so the result is deterministic.
 * Drones flat in z (all z equal) are matched in 2D (x, y) by default, since a
   3D spline cannot be fitted to coplanar control points.
 * The final assignment uses Euclidean (not squared) distances between the
@@ -701,7 +717,7 @@ def match_tps(
         for _ in range(2):
             soft = soft_correspondence(warped, x, float(t), potentials)
             potentials = soft.f
-            warped = basis.values(barycentres(soft.plan, x, n), lam_t)
+            warped = basis.values(barycentres(soft, x, n), lam_t)
     assert soft is not None
     drones = soft.plan[:n].tocsr()
     corr = csr_matrix(drones.multiply(1.0 / np.asarray(drones.sum(axis=1))))

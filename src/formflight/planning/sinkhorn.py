@@ -15,18 +15,23 @@ so they warm-start the next, lower temperature (epsilon scaling).
 
 How it is computed (our choices, not the thesis's):
 
-* One exact log-domain column update from the previous row potentials, in one
-  compiled pass over all pairs; the kernel is stored sparse, keeping in each
-  column only the entries within ``cutoff`` (natural-log units) of the
-  column's largest, so the entries dropped weigh at most
-  ``n * exp(-cutoff)`` of their column (1.4e-8 at n = 1,000 and the default
-  25). At high temperature nearly every pair is kept; once the correspondences
-  are local, only near neighbours are.
+* One exact log-domain column update from the current row potentials, in one
+  compiled pass over all pairs; the kernel is stored sparse (CSC), keeping in
+  each column only the entries within ``cutoff`` (natural-log units, default
+  12) of the column's largest. At high temperature nearly every pair is
+  kept; once the correspondences are local, only near neighbours are.
 * Then Sinkhorn scaling sweeps (``u = a / K v``, ``v = b / K^T u``) on that
-  sparse kernel, at most ``sweeps`` of them, stopping when the row sums are
-  within ``tol`` (relative) of their marginals; scalings are absorbed into the
-  potentials at the end, or earlier when they leave [1e-100, 1e100]
-  (stabilised scaling, Schmitzer, SIAM J. Sci. Comput. 2019).
+  sparse kernel, at most ``sweeps`` of them (default 3, a fixed small number
+  per annealing step; the potentials carry over, so the plan keeps
+  converging from step to step: on our rotated, bent grids 3 sweeps gave the
+  same assignments as 30, and as running each step to 1e-6), stopping early
+  when the row sums are within ``tol`` (relative) of their marginals.
+* The scalings are absorbed into the potentials at the end, and earlier,
+  with the kernel rebuilt from the new potentials, as soon as any leaves
+  [e^-1, e^1] (stabilised scaling, Schmitzer, SIAM J. Sci. Comput. 2019). So
+  an entry dropped at build time stays below ``exp(2 - cutoff)`` times its
+  column's largest entry at build time (1.2e-4 at the default), and at most
+  n such entries leave a column.
 * A drone left without any kept entry (only when the potentials are far off)
   gets its single best slot, so every row can be scaled.
 
@@ -52,16 +57,20 @@ _DRIFT = 1.0
 
 @dataclass(frozen=True)
 class SoftMatch:
-    """Result of :func:`soft_correspondence`.
+    """Result of :func:`soft_correspondence`: the plan :math:`M = diag(u) K diag(v)`.
 
     Attributes
     ----------
-    plan : scipy.sparse.csc_matrix (r, m)
-        Transport plan :math:`M`; r = n, or n + 1 with the outlier row last.
+    kernel : scipy.sparse.csc_matrix (r, m)
+        Truncated kernel :math:`K`; r = n, or n + 1 with the outlier row last.
+    u : ndarray (r,)
+        Row scalings.
+    v : ndarray (m,)
+        Column scalings.
     f : ndarray (r,)
-        Row potentials, cost units.
+        Row potentials, cost units (``u`` absorbed).
     g : ndarray (m,)
-        Column potentials, cost units.
+        Column potentials, cost units (``v`` absorbed).
     row_error : float
         Largest relative row-sum error :math:`\\max_i |\\sum_j M_{ij} - a_i| / a_i`;
         columns are exact.
@@ -69,77 +78,102 @@ class SoftMatch:
         Scaling sweeps run.
     """
 
-    plan: csc_matrix
+    kernel: csc_matrix
+    u: np.ndarray
+    v: np.ndarray
     f: np.ndarray
     g: np.ndarray
     row_error: float
     sweeps: int
 
+    @property
+    def plan(self) -> csc_matrix:
+        """The transport plan :math:`M` (r, m), sparse."""
+        k = self.kernel
+        data = _apply_scaling(k.indptr, k.indices, k.data, self.u, self.v)
+        return csc_matrix((data, k.indices, k.indptr), shape=k.shape)
 
-@nb.njit(cache=True)
-def _grow(arr: np.ndarray, size: int) -> np.ndarray:
-    out = np.empty(max(size, 2 * arr.size), dtype=arr.dtype)
-    out[: arr.size] = arr
-    return out
 
-
-@nb.njit(cache=True)
-def _column_pass(
+# fastmath lets the distance and maximum loops vectorise; every value is kept finite.
+@nb.njit(cache=True, fastmath=True)
+def _column_logs(
     pt: np.ndarray,
     x: np.ndarray,
     f: np.ndarray,
-    log_b: np.ndarray,
     t: float,
     cutoff: float,
     outlier: bool,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Exact log-domain column update and the truncated kernel, as CSC arrays."""
+    indices: np.ndarray,
+    logs: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Each column's largest log-kernel value and the kept entries' logs below it (CSC).
+
+    Fills ``indices`` and ``logs`` (room for every pair) and returns the column
+    maxima, the column pointers and the count of entries kept.
+    """
     d, n = pt.shape
     m = x.shape[0]
     rows = n + 1 if outlier else n
     inv_t = 1.0 / t
-    g = np.empty(m)
+    tops = np.empty(m)
     indptr = np.zeros(m + 1, dtype=np.int64)
-    cap = min(rows * m, 64 * (rows + m))
-    indices = np.empty(cap, dtype=np.int32)
-    data = np.empty(cap)
     buf = np.empty(rows)
     nnz = 0
     for j in range(m):
-        for i in range(n):
-            buf[i] = f[i]
-        for k in range(d):
-            xk = x[j, k]
+        top = -1e300
+        if d == 2:
+            x0, x1 = x[j, 0], x[j, 1]
             for i in range(n):
-                diff = pt[k, i] - xk
-                buf[i] -= diff * diff
-        top = -np.inf
-        for i in range(n):
-            buf[i] *= inv_t
-            if buf[i] > top:
-                top = float(buf[i])
+                a, b = pt[0, i] - x0, pt[1, i] - x1
+                buf[i] = (f[i] - a * a - b * b) * inv_t
+                top = max(top, float(buf[i]))
+        else:
+            x0, x1, x2 = x[j, 0], x[j, 1], x[j, 2]
+            for i in range(n):
+                a, b, c = pt[0, i] - x0, pt[1, i] - x1, pt[2, i] - x2
+                buf[i] = (f[i] - a * a - b * b - c * c) * inv_t
+                top = max(top, float(buf[i]))
         if outlier:
             buf[n] = f[n] * inv_t
-            if buf[n] > top:
-                top = float(buf[n])
-        if nnz + rows > indices.size:
-            indices = _grow(indices, nnz + rows)
-            data = _grow(data, nnz + rows)
-        start = nnz
-        total = 0.0
+            top = max(top, float(buf[n]))
+        floor = top - cutoff
+        # Branch-free: write every entry, advance only past the kept ones (3x faster).
         for i in range(rows):
-            if buf[i] > top - cutoff:
-                e = np.exp(buf[i] - top)
-                total += e
-                indices[nnz] = i
-                data[nnz] = e
-                nnz += 1
-        g[j] = t * (log_b[j] - top - np.log(total))
-        scale = np.exp(log_b[j]) / total
-        for q in range(start, nnz):
-            data[q] *= scale
+            indices[nnz] = i
+            logs[nnz] = buf[i] - top
+            nnz += buf[i] > floor
+        tops[j] = top
         indptr[j + 1] = nnz
-    return g, indptr, indices[:nnz].copy(), data[:nnz].copy()
+    return tops, indptr, nnz
+
+
+def _column_pass(
+    p: np.ndarray, x: np.ndarray, f: np.ndarray, b: np.ndarray, t: float, cutoff: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Exact log-domain column update and the truncated kernel, columns summing to ``b``."""
+    outlier = f.size > p.shape[0]
+    size = f.size * x.shape[0]
+    # Room for every pair, allocated here: numpy reuses freed memory, while a fresh
+    # allocation inside the compiled loop page-faults on every call (4x slower at n = 1,000).
+    indices, logs = np.empty(size, dtype=np.int32), np.empty(size)
+    tops, indptr, nnz = _column_logs(
+        np.ascontiguousarray(p.T), x, f, float(t), min(float(cutoff), 1e300), outlier, indices, logs
+    )
+    # Views, not copies, and exp in place: fresh large arrays cost page faults.
+    indices, kernel = indices[:nnz], logs[:nnz]
+    # numpy's exp is vectorised, many times faster than the compiled loop's scalar exp.
+    np.exp(kernel, out=kernel)
+    totals = np.add.reduceat(kernel, indptr[:-1])  # every column keeps its largest entry
+    g = t * (np.log(b) - tops - np.log(totals))
+    _scale_columns(indptr, kernel, b / totals)
+    return g, indptr, indices, kernel
+
+
+@nb.njit(cache=True)
+def _scale_columns(indptr: np.ndarray, data: np.ndarray, factor: np.ndarray) -> None:
+    for j in range(factor.size):
+        for q in range(indptr[j], indptr[j + 1]):
+            data[q] *= factor[j]
 
 
 @nb.njit(cache=True)
@@ -203,33 +237,33 @@ def _apply_scaling(
 
 @nb.njit(cache=True)
 def _barycentres(
-    indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, x: np.ndarray, n: int
+    indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, v: np.ndarray, x: np.ndarray, n: int
 ) -> np.ndarray:
-    acc = np.zeros((n, x.shape[1]))
-    mass = np.zeros(n)
+    d = x.shape[1]
+    acc = np.zeros((d + 1, n))  # row d: the mass
     for j in range(x.shape[0]):
         for q in range(indptr[j], indptr[j + 1]):
             i = indices[q]
             if i < n:
-                mass[i] += data[q]
-                for k in range(x.shape[1]):
-                    acc[i, k] += data[q] * x[j, k]
-    for i in range(n):
-        acc[i] /= mass[i]
-    return acc
+                w = data[q] * v[j]
+                acc[d, i] += w
+                acc[0, i] += w * x[j, 0]
+                acc[1, i] += w * x[j, 1]
+                if d == 3:
+                    acc[2, i] += w * x[j, 2]
+    return (acc[:d] / acc[d]).T.copy()
 
 
-def barycentres(plan: csc_matrix, slots: np.ndarray, n: int) -> np.ndarray:
-    """Soft targets :math:`\\sum_j M_{ij} x_j / \\sum_j M_{ij}` of the first ``n`` rows, (n, d)."""
-    return np.asarray(
-        _barycentres(
-            plan.indptr.astype(np.int64, copy=False),
-            plan.indices.astype(np.int32, copy=False),
-            plan.data,
-            np.ascontiguousarray(slots, dtype=float),
-            n,
-        )
-    )
+def barycentres(soft: SoftMatch, slots: np.ndarray, n: int) -> np.ndarray:
+    """Soft targets :math:`\\sum_j M_{ij} x_j / \\sum_j M_{ij}` of the first ``n`` rows, (n, d).
+
+    The row scaling :math:`u_i` cancels, so this is :math:`(K (v x))_i / (K v)_i`.
+    """
+    k = soft.kernel
+    x = np.ascontiguousarray(slots, dtype=float)
+    if x.shape[1] not in (2, 3):
+        raise ValueError(f"slots must be (m, 2) or (m, 3), got {x.shape}")
+    return np.asarray(_barycentres(k.indptr, k.indices, k.data, soft.v, x, n))
 
 
 def soft_correspondence(
@@ -275,12 +309,9 @@ def soft_correspondence(
         a[-1] = m - n
     b = np.ones(m)
     f = np.zeros(a.size) if f is None else np.array(f, dtype=float)
-    log_b = np.log(b)
     total = 0
     while True:
-        g, indptr, indices, data = _column_pass(
-            np.ascontiguousarray(p.T), x, f, log_b, float(temperature), float(cutoff), outlier
-        )
+        g, indptr, indices, data = _column_pass(p, x, f, b, temperature, cutoff)
         empty = np.flatnonzero(np.bincount(indices, minlength=a.size) == 0)
         if empty.size:
             # Only its relative values matter to a row's scaling, so one entry is enough.
@@ -305,6 +336,6 @@ def soft_correspondence(
         if stable or total >= sweeps:
             break
         # Scalings left the safe range: absorb them and rebuild the kernel (log domain).
-    plan = csc_matrix((_apply_scaling(indptr, indices, data, u, v), indices, indptr), (a.size, m))
+    kernel = csc_matrix((data, indices, indptr), shape=(a.size, m))
     g = g + temperature * np.log(v)
-    return SoftMatch(plan=plan, f=f, g=g, row_error=float(err), sweeps=total)
+    return SoftMatch(kernel=kernel, u=u, v=v, f=f, g=g, row_error=float(err), sweeps=total)
