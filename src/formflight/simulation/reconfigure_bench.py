@@ -118,7 +118,7 @@ class Instance:
 
 
 def instances(swarms: Sequence[Swarm] = SWARMS, seed: int = 0) -> list[Instance]:
-    """Every swarm with every failure variation, seeded per (swarm, variation)."""
+    """Every swarm with every failure variation, seeded per (swarm index, variation)."""
     out = []
     for si, swarm in enumerate(swarms):
         positions = formation(swarm.shape, swarm.size, SPACING, np.array(CENTRE))
