@@ -18,14 +18,18 @@ from formflight.simulation.reconfiguration import (
 )
 
 
-@pytest.fixture(scope="module")
-def flight():
+@pytest.fixture(scope="module", params=["synchronized min_jerk", "own-speed linear"])
+def flight(request: pytest.FixtureRequest):
     """A 3x3 grid that lost two drones, flown to its 7-node grid by CAPT."""
     grid = shapes.formation("grid", 9, 1.5, np.array([0.0, 0.0, 5.0]))
     survivors = np.delete(grid, [0, 4], axis=0)
     slots = shapes.formation("grid", 7, 1.5, survivors.mean(axis=0))
     slot = assign(survivors, slots, "capt")
-    tr = plan_transition(survivors, slots[slot], 1.0, "min_jerk", True, start_time=0.5)
+    if request.param == "synchronized min_jerk":
+        tr = plan_transition(survivors, slots[slot], 1.0, "min_jerk", True, start_time=0.5)
+    else:  # each drone at its own limit, 0.6 to 1.2 m/s
+        speeds = np.linspace(0.6, 1.2, 7)
+        tr = plan_transition(survivors, slots[slot], speeds, "linear", False, start_time=0.5)
     return fly_transition(tr, settle=4.0, dt_log=0.01)
 
 
