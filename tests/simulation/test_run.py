@@ -269,3 +269,24 @@ def test_touchdown_on_a_moving_deck_is_measured_against_it_and_the_drone_rides_i
     assert res.touchdown_speed[0] == pytest.approx(sink + centre[5], abs=0.03)
     assert res.touchdown_horizontal_speed is not None
     assert res.touchdown_horizontal_speed[0] == pytest.approx(0.2, abs=0.03)
+
+
+def test_flying_into_the_decks_side_is_a_crash() -> None:
+    deck = """
+    [deck]
+    position = [3.0, 0.0, 0.5]
+    velocity = [0.0, 0.0]
+    heave = { amplitude = 0.0 }
+    """
+    drone = """
+    [[drones.list]]
+    id = "a"
+    initial_position = [-0.5, 0.0, 0.3]
+    waypoints = [{ time = 0.2, position = [1.0, 0.0, 0.3] }]
+    """
+    res = run(make_scenario(drone, duration=4.0, extra=deck))
+    assert res.status[0] == K.CRASHED
+    (crash,) = [e for e in res.events if e.kind == "crash"]
+    assert "side" in crash.detail
+    # It hit the deck's edge, at x = 0 (the footprint is 6 m long around x = 3).
+    assert res.touchdown_position[0][0] == pytest.approx(-3.0, abs=0.02)

@@ -248,6 +248,25 @@ def reconfigure_benchmark_command(
     reconfigure_benchmark(out, as_json, quick, seed)
 
 
+@app.command("landing-sweep")
+def landing_sweep_command(
+    scenario: Annotated[str, typer.Argument(help="Built-in name or scenario file.")] = (
+        "moving-platform-landing"
+    ),
+    speeds: Annotated[str, typer.Option(help="Comma-separated deck speeds [m/s].")] = "0,1,2,3",
+    heaves: Annotated[str, typer.Option(help="Comma-separated heave amplitudes [m].")] = (
+        "0,0.15,0.3,0.5"
+    ),
+    plants: Annotated[str, typer.Option(help="Comma-separated plants.")] = "linear,nonlinear",
+    processes: Annotated[int | None, typer.Option(help="Worker processes.", min=1)] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Where the deck landing breaks: landed, touchdown speed and error over deck speed x heave."""
+    from formflight.cli.landing import landing_sweep
+
+    landing_sweep(out, scenario, speeds, heaves, plants, processes, as_json)
+
+
 @app.command("reconfigure-scale")
 def reconfigure_scale_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,

@@ -339,10 +339,16 @@ class HierarchyPlanner:
             a, b = pairs[:, 0], pairs[:, 1]
             lower = np.where(self._priority[a] > self._priority[b], a, b)
             out[lower, :3] = prev[lower, :3]
-        # Still in conflict: every drone of a conflicting pair waits this tick.
-        pairs = ids[conflicts(out[ids, :3], self.safe_distance)]
-        out[pairs.ravel(), :3] = prev[pairs.ravel(), :3]
-        return out
+        # Still in conflict: every drone of a conflicting pair waits this tick, until
+        # no pair conflicts (holding one drone can bring it into conflict with another
+        # that moved, and a conflict left here would hold both for good). Setpoints
+        # apart at the last tick are apart when all hold, so this ends.
+        while True:
+            pairs = ids[conflicts(out[ids, :3], self.safe_distance)].ravel()
+            moved = pairs[np.any(out[pairs, :3] != prev[pairs, :3], axis=1)]
+            if moved.size == 0:
+                return out
+            out[moved, :3] = prev[moved, :3]
 
     def _clear_of_falling(
         self, prev: np.ndarray, new: np.ndarray, obstacle: np.ndarray

@@ -6,7 +6,9 @@ tracks the leader's trail with its offset. It gives no guidance law; this one
 is ours (docs/landing.md):
 
 1. **Approach.** The leader's target is its pad on the deck, ``approach_height``
-   above the deck's surface. It flies there under the formation's travel speed
+   above the deck's surface. It first climbs where it took off until it is
+   half the approach height above the deck's highest point, so that no drone
+   meets the deck's side, then flies there under the formation's travel speed
    limit; the followers, loosely coupled, follow at their offsets, which are
    the pads' offsets, so each arrives over its own pad.
 2. **Align.** The leader measures its pad's position and its own (GPS-like,
@@ -231,6 +233,9 @@ class LandingGuidance:
         self._aligned_since = math.inf
         self.descent_start = math.nan
         self._integral = np.zeros(2)
+        self._home: np.ndarray | None = None
+        self._climbed = False
+        self._deck_top = deck.position[2] + deck.heave_amplitude
 
     def setpoints(self, inbox: Inbox) -> np.ndarray:
         """The leader's setpoint for this tick, in row ``leader`` of an ``(N, 4)`` array."""
@@ -253,11 +258,18 @@ class LandingGuidance:
                 self.phase = DESCEND
                 self.descent_start = t
         s = t - self.descent_start if self.phase == DESCEND else -1.0
-        # The height profile is led by the vertical lag, like the deck's ramp.
-        h = descent_height(spec, s + self.response.lag_z if s >= 0.0 else s)
+        # The height profile is led by the vertical lag, like the deck's ramp; the
+        # lead grows from 0 over the first lag time so the start has no jump (a jump
+        # would hold the loosely coupled followers back, rule 3 of planning.hierarchy).
+        h = descent_height(spec, s + min(s, self.response.lag_z) if s >= 0.0 else s)
         target = compensated_pad(self.deck, self.response, t)
         out = np.zeros((self._n, L.N_SETPOINT))
         out[self.leader, :2] = target[:2] + self.pad + self._integral
+        if self._home is None:
+            self._home = me[[L.X, L.Y]].copy()
+        self._climbed |= bool(me[L.Z] >= self._deck_top + 0.5 * spec.approach_height)
+        if not self._climbed:
+            out[self.leader, :2] = self._home  # climb first: never fly into the deck's side
         out[self.leader, 2] = target[2] + h
         return out
 

@@ -34,8 +34,8 @@ from formflight.simulation.noise import normal
 # motors, and it falls as a point mass under gravity and wind until it hits.
 FLYING, LANDED, CRASHED, DIVERGED, FALLING = 0, 1, 2, 3, 4
 STATUS_NAMES = ("flying", "landed", "crashed", "diverged", "falling")
-REASON_NONE, REASON_NONFINITE, REASON_ATTITUDE, REASON_IMPACT = 0, 1, 2, 3
-REASON_NAMES = ("", "non-finite state", "runaway attitude", "hard touchdown")
+REASON_NONE, REASON_NONFINITE, REASON_ATTITUDE, REASON_IMPACT, REASON_SIDE = 0, 1, 2, 3, 4
+REASON_NAMES = ("", "non-finite state", "runaway attitude", "hard touchdown", "hit the deck's side")
 
 # Wind table columns: start [s], end [s], shape, force x, y, z [N; world].
 W_T0, W_T1, W_SHAPE, W_FX = 0, 1, 2, 3
@@ -310,6 +310,9 @@ def _fly_drone(rhs, i, a, use_noise):
             elif not up:
                 _stop_motion(x)  # resting on the ground: it holds the drone where it is
             else:
+                # Over the deck now but not a step ago: it flew into the deck's side.
+                side = over and not surface_height(deck, ground_z, ts, x[L.X], x[L.Y], centre)[1]
+                surface_height(deck, ground_z, ts + h, xn[L.X], xn[L.Y], centre)
                 x[:] = xn
                 x[L.Z] = surf
                 world_velocity(x, rot, vw)
@@ -317,11 +320,13 @@ def _fly_drone(rhs, i, a, use_noise):
                 dvy = centre[DS_VX + 1] if over else 0.0
                 dvz = centre[DS_VZ] if over else 0.0
                 speed = dvz - vw[2]
-                ok = speed <= touchdown_limit and _tilt(x) <= max_landing_tilt
+                ok = not side and speed <= touchdown_limit and _tilt(x) <= max_landing_tilt
                 st = LANDED if ok else CRASHED
                 _touch(x, i, contact, ts + h, speed, math.hypot(vw[0] - dvx, vw[1] - dvy),
                        over, centre)  # fmt: skip
-                contact[i, C_REASON] = REASON_NONE if ok else REASON_IMPACT
+                contact[i, C_REASON] = (
+                    REASON_NONE if ok else (REASON_SIDE if side else REASON_IMPACT)
+                )
                 if over:
                     _ride(x, i, contact, deck, ts + h, centre, rot)
                 else:

@@ -275,5 +275,7 @@ def _events(
             kind = "touchdown" if status[i] == K.LANDED else "crash"
             where = "deck" if contact[i, K.C_ON_DECK] == 1.0 else "ground"
             detail = f"{speed:.3f} m/s onto the {where}, tilt {contact[i, K.C_TILT]:.3f} rad"
+            if reason == K.REASON_SIDE:
+                detail = f"{K.REASON_NAMES[reason]} at {speed:.3f} m/s"
         events.append(Event(float(contact[i, K.C_TIME]), kind, i, detail))
     return tuple(sorted(events, key=lambda e: (e.time, e.drone)))
