@@ -49,8 +49,9 @@ Choices that are ours, not the thesis's:
   TPS-RPM), the potentials carried from step to step as warm starts. Kernel
   entries below ``exp(-12)`` of their column's largest are dropped, so at low
   temperature only near neighbours are kept.
-* Annealing schedule: ``T_0`` the slots' largest variance (just below the
-  temperature at which all soft targets collapse onto the centroid), two
+* Annealing schedule: ``T_0`` 0.3 times the slots' largest variance (below
+  twice that, all soft targets collapse onto the centroid; starting at 0.2-0.5
+  of it matched rotated, bent grids as well as at 1 or better, at 0.1 not), two
   warp/correspondence alternations per temperature, cooling by 0.9 down to
   ``1e-2 T_0``, then by 0.6 (the correspondences are local by then: on
   rotated, bent grids the faster tail changed no assignment, while cooling
@@ -615,6 +616,10 @@ def fit_tps_reduced(
 # from here on changed no assignment), so the schedule speeds up.
 _LOCAL_TEMPERATURE = 1e-2
 _FAST_COOLING = 0.6
+# Start temperature over the slots' largest variance. On the same grids, starting at
+# 0.2-0.5 of it matched as well as or better than at 1 (it saves the ten or so most
+# expensive, densest steps); at 0.1 the rotation was lost.
+_START_FRACTION = 0.3
 
 
 def _schedule(t0: float, t_final: float, cooling: float) -> np.ndarray:
@@ -704,8 +709,9 @@ def match_tps(
     spacing = cKDTree(x).query(x, k=2)[0][:, 1] if m > 1 else np.ones(1)
     spacing = spacing[spacing > 0]
     # Above T = 2 * (largest slot variance) the soft targets collapse onto the centroid
-    # and stay there, so annealing starts just below that.
-    t0 = max(float(np.linalg.eigvalsh(np.cov(x.T, bias=True)).max()), 1e-2)
+    # and stay there, so annealing starts below that: at _START_FRACTION of the variance.
+    spread = max(float(np.linalg.eigvalsh(np.cov(x.T, bias=True)).max()), 1e-2)
+    t0 = _START_FRACTION * spread
     t_final = max((0.05 * (spacing.min() if spacing.size else 1.0)) ** 2, 1e-4 * t0)
     temps = _schedule(t0, t_final, cooling)
 
