@@ -10,9 +10,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from formflight.io.scenario import builtin_names
 from formflight.simulation.compare import Run
 from formflight.simulation.reconfigure_bench import BenchmarkRow
-from formflight.viz.report import ReportContext, Section, SectionSpec, build_report
+from formflight.viz.report import (
+    FAILURE_SCENARIOS,
+    LANDING_SCENARIO,
+    ReportContext,
+    Section,
+    SectionSpec,
+    build_report,
+)
 from formflight.viz.studies import benchmark_bars_figure, settling_bars_figure
 
 MAGIC = {
@@ -58,6 +66,17 @@ def test_the_report_has_every_section_and_the_comparison_numbers(quick_report: P
     for anchor in ("comparison", "landing", "failure", "reconfiguration"):
         assert f"id='{anchor}'" in page
     assert "<td>nominal</td><td>LQR-I</td>" in page and "<td>nominal</td><td>SMC-PD</td>" in page
+    assert "reconfiguration/benchmark.png" in page
+    # Each scenario section shows its study's own plots, or says the scenario is not built.
+    for scenario, folder, plots in (
+        (LANDING_SCENARIO, "landing", ("deck_altitude.png", "touchdown_speeds.png")),
+        (FAILURE_SCENARIOS[0], FAILURE_SCENARIOS[0], ("reformation.png",)),
+    ):
+        if scenario in builtin_names():
+            for name in plots:
+                assert f"'{folder}/{name}'" in page
+        else:
+            assert f"no built-in scenario <code>{scenario}</code>" in page
 
 
 def test_sections_plug_in_and_progress_reaches_the_total(tmp_path: Path) -> None:

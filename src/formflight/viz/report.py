@@ -381,7 +381,8 @@ _CAPTIONS = {
     "rotor_thrusts": "Delivered rotor thrusts and their limits.",
     "reformation": "The formation (relative to the leader) at the failure and at the end; "
     "arrows: slot moves; thick grey: the tree before, thin dark: the tree after.",
-    "deck_altitude": "Height of each drone above the moving deck's surface; dotted: touchdowns.",
+    "deck_altitude": "Height of each drone above the moving deck's surface (negative: below "
+    "the deck's plane, on the ground beside it); dotted: touchdowns.",
     "touchdown_speeds": "Each drone's speed normal to the surface, relative to it, at contact.",
 }
 _FAILURE_EVENTS = (
