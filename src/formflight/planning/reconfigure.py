@@ -77,6 +77,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+import numba as nb
 import numpy as np
 from scipy.linalg import solve_triangular
 from scipy.optimize import linear_sum_assignment
@@ -478,6 +479,35 @@ def farthest_point_centres(points: np.ndarray, k: int) -> np.ndarray:
     return chosen
 
 
+@nb.njit(cache=True)
+def _smooth(h: np.ndarray, y: np.ndarray, shrink: np.ndarray) -> np.ndarray:
+    """:math:`H \\mathrm{diag}(shrink) H^T y` in plain compiled loops.
+
+    Called about a hundred times per match with a thin H (n x k, k <= 150): BLAS
+    threads gain nothing at this size, and on a busy machine they spin and double
+    the CPU time.
+    """
+    n, k = h.shape
+    d = y.shape[1]
+    zt = np.zeros((d, k))
+    for i in range(n):
+        for e in range(d):
+            yie = y[i, e]
+            for c in range(k):
+                zt[e, c] += h[i, c] * yie
+    for e in range(d):
+        for c in range(k):
+            zt[e, c] *= shrink[c]
+    out = np.empty((n, d))
+    for i in range(n):
+        for e in range(d):
+            acc = 0.0
+            for c in range(k):
+                acc += h[i, c] * zt[e, c]
+            out[i, e] = acc
+    return out
+
+
 @dataclass(frozen=True)
 class TpsBasis:
     """Thin plate splines with fixed centres, fitted by least squares on fixed points.
@@ -579,7 +609,10 @@ class TpsBasis:
 
     def values(self, target: np.ndarray, lam: float) -> np.ndarray:
         """The fit to ``target`` (n, d) evaluated at the control points, (n, d)."""
-        return self.basis @ self._spectrum(target, lam)
+        if lam < 0:
+            raise AssignmentError(f"lam must be non-negative, got {lam}")
+        y = np.ascontiguousarray(target, dtype=float)
+        return np.asarray(_smooth(self.basis, y, 1.0 / (1.0 + lam * self.sigma2)))
 
     def fit(self, target: np.ndarray, lam: float) -> TpsWarp:
         """The fit to ``target`` (n, d) as a :class:`TpsWarp`, to evaluate anywhere."""
