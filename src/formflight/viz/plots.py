@@ -28,6 +28,7 @@ MAX_LINES = 12
 # Trajectories drawn in 3D at most (every drone appears in the snapshots).
 MAX_TRAJECTORIES = 60
 SNAPSHOTS = 4
+MAX_XY_ASPECT = 3.0
 
 
 def trajectories_figure(result: SimResult, info: RunInfo | None = None) -> Figure:
@@ -48,7 +49,12 @@ def trajectories_figure(result: SimResult, info: RunInfo | None = None) -> Figur
         ax.scatter(*p.T, color=colours, s=14, depthshade=False, edgecolors="k", linewidths=0.3)
         for a, b in info.edges(float(result.time[k])):
             ax.plot(*p[[a, b]].T, color=str(1.0 - shade), lw=0.9)
-        top = np.nanargmax(p[:, 2]) if info.parent is None else int(np.argmin(info.depth))
+        # The time label sits by the drone in the leader's slot (after a leader failure,
+        # the promoted one), or by the highest drone without a formation.
+        top = int(np.nanargmax(p[:, 2]))
+        if info.parent is not None:
+            leader = int(info.holders(float(result.time[k]))[int(np.argmin(info.depth))])
+            top = leader if leader >= 0 else top
         ax.text(*p[top] + [0.0, 0.0, 0.35], f"{result.time[k]:.0f} s", fontsize=8)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -364,14 +370,21 @@ def snapshot_indices(time: np.ndarray, count: int = SNAPSHOTS) -> np.ndarray:
 
 
 def _equal_xy(ax: Axes3D, pos: np.ndarray) -> None:
-    """Same scale on x and y, so the formation's shape is not distorted."""
+    """Same scale on x and y, so the formation's shape is not distorted.
+
+    Not for a long transit (one extent over ``MAX_XY_ASPECT`` times the other):
+    one scale would squash the swarm to a line.
+    """
     p = pos[np.isfinite(pos).all(axis=-1)]
     if p.size == 0:
         return
     lo, hi = p.min(axis=0), p.max(axis=0)
-    mid, half = (lo + hi) / 2, max(float((hi - lo)[:2].max()) / 2, 0.5) * 1.05
-    ax.set_xlim(mid[0] - half, mid[0] + half)
-    ax.set_ylim(mid[1] - half, mid[1] + half)
+    mid = (lo + hi) / 2
+    half = np.maximum((hi - lo)[:2] / 2, 0.5) * 1.05
+    if half.max() <= MAX_XY_ASPECT * half.min():
+        half[:] = half.max()
+    ax.set_xlim(mid[0] - half[0], mid[0] + half[0])
+    ax.set_ylim(mid[1] - half[1], mid[1] + half[1])
     ax.set_zlim(min(0.0, lo[2]), hi[2] + 0.5)
 
 
