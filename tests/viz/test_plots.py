@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import xarray as xr
 from matplotlib.lines import Line2D
 
 from formflight.metrics.separation import separation_over_time
@@ -43,13 +44,15 @@ def test_plot_writes_every_png_for_a_saved_run(saved_result: Path, tmp_path: Pat
         assert p.read_bytes()[:8] == PNG and p.stat().st_size > 10_000
 
 
-@pytest.mark.parametrize("content", [None, b"not a netCDF file\n"])
+@pytest.mark.parametrize("content", ["missing", "text", "other netCDF"])
 def test_plot_of_a_missing_or_foreign_file_is_one_line_and_exit_2(
-    tmp_path: Path, content: bytes | None
+    tmp_path: Path, content: str
 ) -> None:
     path = tmp_path / "result.nc"
-    if content is not None:
-        path.write_bytes(content)
+    if content == "text":
+        path.write_text("not a netCDF file\n")
+    elif content == "other netCDF":
+        xr.Dataset({"t": ("time", np.arange(3.0))}).to_netcdf(path, engine="netcdf4")
     res = ff("plot", str(path))
     assert res.returncode == 2
     assert res.stderr.count("\n") == 1 and str(path) in res.stderr

@@ -74,6 +74,8 @@ def animate_result(
     fig.set_layout_engine("none")  # a layout pass per frame would double the cost
     ax = fig.add_subplot(projection="3d")
     finite = pos[np.isfinite(pos).all(axis=-1)]
+    if finite.size == 0:  # every drone diverged at once: nothing to frame but the origin
+        finite = np.zeros((1, 3))
     lo, hi = finite.min(axis=0) - 0.5, finite.max(axis=0) + 0.5
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
