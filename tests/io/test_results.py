@@ -10,7 +10,7 @@ import xarray as xr
 
 from formflight import __version__
 from formflight.errors import ResultFileError
-from formflight.io.results import load, save
+from formflight.io.results import load, save, to_dataset
 from formflight.simulation import run
 from tests.conftest import make_scenario
 
@@ -77,3 +77,12 @@ def test_load_rejects_other_files(tmp_path: Path) -> None:
     xr.Dataset({"a": ("x", [1.0])}).to_netcdf(tmp_path / "other.nc")
     with pytest.raises(ResultFileError, match="not a formflight result"):
         load(tmp_path / "other.nc")
+
+
+def test_a_file_from_before_the_deck_still_loads(tmp_path: Path) -> None:
+    res = run(make_scenario(DRONES, duration=0.5))
+    ds = to_dataset(res).drop_vars(["touchdown_horizontal_speed", "touchdown_position", "on_deck"])
+    ds.to_netcdf(tmp_path / "old.nc", engine="netcdf4")
+    back = load(tmp_path / "old.nc")
+    assert back.on_deck is None and back.touchdown_position is None
+    np.testing.assert_array_equal(back.states, res.states)

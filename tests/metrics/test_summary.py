@@ -168,3 +168,28 @@ def test_to_dict_is_json_ready():
     assert a["touchdown_speed_mps"] is None and b["touchdown_speed_mps"] == 0.3
     assert b["settling_time_s"] is None and c["energy_efficiency_m_per_kj"] is None
     assert d["swarm"]["collisions"] == 1 and isinstance(d["swarm"]["collisions"], int)
+
+
+def test_the_scenarios_collision_distance_is_used() -> None:
+    from formflight.simulation import run
+    from tests.conftest import make_scenario
+
+    drones = """
+    [[drones.list]]
+    id = "a"
+    initial_position = [0.0, 0.0, 5.0]
+    [[drones.list]]
+    id = "b"
+    initial_position = [3.0, 0.0, 5.0]
+    """
+    default = summarize(run(make_scenario(drones, duration=0.5))).swarm
+    wide = summarize(run(make_scenario(drones, duration=0.5, extra=WIDE))).swarm
+    # Hovering 3 m apart: no collision at twice the 0.3 m radius, one at 5 m.
+    assert (default.collision_distance_m, default.collisions) == (0.6, 0)
+    assert (wide.collision_distance_m, wide.collisions) == (5.0, 1)
+
+
+WIDE = """
+[metrics]
+collision_distance = 5.0
+"""

@@ -156,10 +156,15 @@ def load(path: str | Path) -> SimResult:
         version=str(ds.attrs["formflight_version"]),
         case=str(ds.attrs.get("case", "nominal")),
         step_time=_optional_float(ds.attrs.get("step_time", np.nan)),
-        touchdown_horizontal_speed=ds["touchdown_horizontal_speed"].values,
-        touchdown_position=ds["touchdown_position"].values,
-        on_deck=ds["on_deck"].values.astype(bool),
+        # Files from before the deck lack these three.
+        touchdown_horizontal_speed=_optional(ds, "touchdown_horizontal_speed"),
+        touchdown_position=_optional(ds, "touchdown_position"),
+        on_deck=None if "on_deck" not in ds else ds["on_deck"].values.astype(bool),
     )
+
+
+def _optional(ds: xr.Dataset, name: str) -> np.ndarray | None:
+    return ds[name].values if name in ds else None
 
 
 def _or_nan(values: np.ndarray | None, shape: tuple[int, ...]) -> np.ndarray:

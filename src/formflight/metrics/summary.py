@@ -9,7 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from formflight.io.scenario import parse_scenario
+from formflight.errors import ScenarioError
+from formflight.io.scenario import Scenario, parse_scenario
 from formflight.metrics import energy, separation
 from formflight.metrics.failure import FailureMetrics, failure_metrics, has_failure
 from formflight.metrics.landing import LandingMetrics, landing_metrics
@@ -96,14 +97,18 @@ def summarize(result: SimResult, collision_distance: float | None = None) -> Met
     result : SimResult
         The run; its ``settling_band`` sets the settling band.
     collision_distance : float, optional
-        Centre distance below which two drones collide [m]. Default: twice the
-        largest ``drone_radius`` of the plants.
+        Centre distance below which two drones collide [m]. Default: the
+        scenario's ``[metrics] collision_distance``, else twice the largest
+        ``drone_radius`` of the plants.
 
     Returns
     -------
     Metrics
         ``.swarm`` and ``.drones`` (in the order of ``result.drone_ids``).
     """
+    scenario = _scenario(result)
+    if collision_distance is None and scenario is not None:
+        collision_distance = scenario.metrics.collision_distance
     if collision_distance is None:
         collision_distance = 2.0 * max(q.drone_radius for q in result.plant)
     t = result.time
@@ -163,17 +168,20 @@ def summarize(result: SimResult, collision_distance: float | None = None) -> Met
         crashed=int(np.sum((status == kernel.CRASHED) | (status == kernel.DIVERGED))),
     )
     failure = failure_metrics(result, collision_distance) if has_failure(result) else None
-    return Metrics(swarm=swarm, drones=drones, failure=failure, landing=_landing(result))
+    landing = None
+    if scenario is not None and scenario.deck is not None:
+        pads = [d.pad for d in scenario.drones]
+        if all(p is not None for p in pads):
+            landing = landing_metrics(result, np.array(pads))
+    return Metrics(swarm=swarm, drones=drones, failure=failure, landing=landing)
 
 
-def _landing(result: SimResult) -> LandingMetrics | None:
-    """Landing metrics where the scenario has pads on a deck."""
-    if "[deck]" not in result.scenario_text:  # no need to parse the file again
+def _scenario(result: SimResult) -> Scenario | None:
+    """The run's scenario, from the text the result carries; None if it has none that parses."""
+    try:
+        return parse_scenario(result.scenario_text, result.scenario_name, result.case)
+    except ScenarioError:
         return None
-    scenario = parse_scenario(result.scenario_text, result.scenario_name, result.case)
-    if scenario.deck is None or any(d.pad is None for d in scenario.drones):
-        return None
-    return landing_metrics(result, np.array([d.pad for d in scenario.drones]))
 
 
 def _swarm_settling(step: StepMetrics) -> tuple[float, float]:
