@@ -182,3 +182,35 @@ def test_rejects_unknown_method_and_bad_shapes():
         assign(p, p, "fastest")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="arrays"):
         assign(p, p[:, :2])
+
+
+def test_time_on_a_lattice_with_many_equal_distances_is_exact() -> None:
+    # A hex lattice with 7 of 37 drones gone: scipy's sparse matching once never
+    # returned on this tie-break. Check it against a plain scan of every
+    # distance as a threshold, each tested with a full matching.
+    from formflight.planning.shapes import formation
+
+    p = formation("hex", 37, 1.5, np.array([0.0, 0.0, 6.0]))
+    s = np.delete(p, [2, 7, 13, 14, 19, 20, 32], axis=0)
+    slots = formation("hex", 30, 1.5, s.mean(axis=0))
+    a = assign(s, slots, "time")
+    assert sorted(a) == list(range(30))
+    d = np.linalg.norm(s[:, None] - slots[None], axis=-1)
+    best = min(
+        t for t in np.unique(d) if _full_matching_under(d, t)
+    )  # the least threshold that admits a one-to-one assignment
+    assert d[np.arange(30), a].max() == pytest.approx(best)
+    # And the least total among assignments under it, by a dense solve with the
+    # other edges forbidden.
+    from scipy.optimize import linear_sum_assignment
+
+    r, c = linear_sum_assignment(np.where(d <= best + 1e-12, d, 1e6))
+    assert d[np.arange(30), a].sum() == pytest.approx(d[r, c].sum())
+
+
+def _full_matching_under(d: np.ndarray, t: float) -> bool:
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import maximum_bipartite_matching
+
+    match = maximum_bipartite_matching(csr_matrix(d <= t + 1e-12), perm_type="column")
+    return bool(np.all(match >= 0))

@@ -82,7 +82,7 @@ import numpy as np
 from scipy.linalg import solve_triangular
 from scipy.optimize import linear_sum_assignment
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import maximum_bipartite_matching, min_weight_full_bipartite_matching
+from scipy.sparse.csgraph import maximum_bipartite_matching
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist, pdist
 
@@ -217,7 +217,7 @@ def _bottleneck(dist: np.ndarray) -> np.ndarray:
     under it are kept as a sparse list, and a binary search over their
     distinct lengths, each step a bipartite matching test on that list, finds
     the exact bottleneck edge. The tie-break is a least total distance
-    matching on the sparse graph of the edges under the bottleneck.
+    assignment that may use only the edges up to the bottleneck.
     """
     n, m = dist.shape
     lo = float(dist.min(axis=1).max())
@@ -242,12 +242,13 @@ def _bottleneck(dist: np.ndarray) -> np.ndarray:
         else:
             a = mid + 1
     threshold = float(candidates[a])
-    keep = weights <= threshold
-    # +1 keeps zero distances as edges of the sparse graph; it adds n to every total.
-    graph = csr_matrix((weights[keep] + 1.0, (rows[keep], cols[keep])), shape=dist.shape)
-    row_ind, col_ind = min_weight_full_bipartite_matching(graph)
-    result = np.empty(n, dtype=int)
-    result[row_ind] = col_ind
+    # The tie-break: least total distance with every edge at most the bottleneck.
+    # Edges above it cost more than any such assignment's total, so the dense
+    # solver never takes one. (scipy's sparse min_weight_full_bipartite_matching
+    # did the same on the sparse graph, but never returned on some lattice
+    # instances with many equal distances.)
+    cost = np.where(dist <= threshold, dist, n * threshold + 1.0 + dist)
+    result = _lsa(cost)
     if dist[np.arange(n), result].max() > threshold:
         raise FormflightError("bottleneck tie-break left the threshold; report this as a bug")
     return result
