@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 RESULTS ?= results
 
-.PHONY: demo test lint clean
+.PHONY: demo test lint clean ffmpeg
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -12,11 +12,6 @@ $(BIN)/python:
 
 $(VENV)/.base: pyproject.toml | $(BIN)/python
 	$(BIN)/pip install --quiet -e .
-	@# ffmpeg makes MP4 animations; without it they are GIFs, so a failed install is no error.
-	@command -v ffmpeg >/dev/null || (command -v apt-get >/dev/null && \
-		(apt-get install -y -qq ffmpeg >/dev/null 2>&1 || \
-		sudo -n apt-get install -y -qq ffmpeg >/dev/null 2>&1)) || \
-		echo "ffmpeg not installed: animations will be GIF"
 	touch $@
 
 $(VENV)/.dev: pyproject.toml | $(BIN)/python
@@ -24,10 +19,20 @@ $(VENV)/.dev: pyproject.toml | $(BIN)/python
 	touch $(VENV)/.base $@
 
 # The thesis suite as an offline HTML report (about a minute on two cores).
-demo: $(VENV)/.base
+demo: $(VENV)/.base ffmpeg
 	$(BIN)/formflight scenarios
 	$(BIN)/formflight report --out report
 	@echo "report: $(CURDIR)/report/index.html"
+
+# ffmpeg makes MP4 animations; without it they are GIFs, so a failed install is no error.
+ffmpeg:
+	@command -v ffmpeg >/dev/null || (command -v apt-get >/dev/null && \
+		for sudo in "" "sudo -n"; do \
+			$$sudo apt-get install -y -qq ffmpeg >/dev/null 2>&1 || \
+			($$sudo apt-get update -qq >/dev/null 2>&1 && \
+			 $$sudo apt-get install -y -qq ffmpeg >/dev/null 2>&1) && break; \
+		done; command -v ffmpeg >/dev/null) || \
+		echo "ffmpeg not installed: animations will be GIF"
 
 lint: $(VENV)/.dev
 	$(BIN)/ruff check src tests
