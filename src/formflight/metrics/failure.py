@@ -111,9 +111,10 @@ def failure_metrics(
     close = to_failed < collision_distance
     return FailureMetrics(
         failed_drone=ids[first.drone],
-        detection_delay_s=t_detect - first.time,
+        # Event times are sums of float steps; a nanosecond is far below their 1 ms grid.
+        detection_delay_s=round(t_detect - first.time, 9),
         false_alarms=int(false_alarms),
-        reformation_time_s=reform,
+        reformation_time_s=round(reform, 9),
         formation_error_after_m=float(error[-1]) if error.size else math.nan,
         formation_error_threshold_m=threshold,
         moves={"count": len(moves), "distance_m": float(sum(m.distance for m in moves))},
