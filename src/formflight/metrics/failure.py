@@ -129,11 +129,10 @@ def failure_metrics(
 
 def _formation_error(result: SimResult, moves: list[SlotMove], failed: set[int]) -> np.ndarray:
     """Formation error ``(T,)`` [m] of the formation the planner ended with; empty if none."""
-    from formflight.io.scenario import parse_scenario
     from formflight.planning.hierarchy import tree_from_drones
 
-    scenario = parse_scenario(result.scenario_text, result.scenario_name, result.case)
-    if scenario.formation is None:
+    scenario = result.scenario()
+    if scenario is None or scenario.formation is None:
         return np.zeros(0)
     tree = tree_from_drones(scenario.drones)
     slots = tree.formation_offsets()  # slot s: where drone s flies at the start

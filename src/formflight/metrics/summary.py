@@ -9,8 +9,6 @@ from typing import Any
 
 import numpy as np
 
-from formflight.errors import ScenarioError
-from formflight.io.scenario import Scenario, parse_scenario
 from formflight.metrics import energy, separation
 from formflight.metrics.failure import FailureMetrics, failure_metrics, has_failure
 from formflight.metrics.landing import LandingMetrics, landing_metrics
@@ -106,7 +104,7 @@ def summarize(result: SimResult, collision_distance: float | None = None) -> Met
     Metrics
         ``.swarm`` and ``.drones`` (in the order of ``result.drone_ids``).
     """
-    scenario = _scenario(result)
+    scenario = result.scenario()
     if collision_distance is None and scenario is not None:
         collision_distance = scenario.metrics.collision_distance
     if collision_distance is None:
@@ -174,14 +172,6 @@ def summarize(result: SimResult, collision_distance: float | None = None) -> Met
         if all(p is not None for p in pads):
             landing = landing_metrics(result, np.array(pads))
     return Metrics(swarm=swarm, drones=drones, failure=failure, landing=landing)
-
-
-def _scenario(result: SimResult) -> Scenario | None:
-    """The run's scenario, from the text the result carries; None if it has none that parses."""
-    try:
-        return parse_scenario(result.scenario_text, result.scenario_name, result.case)
-    except ScenarioError:
-        return None
 
 
 def _swarm_settling(step: StepMetrics) -> tuple[float, float]:

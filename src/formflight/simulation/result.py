@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from formflight.dynamics import layout as L
 from formflight.dynamics.params import QuadParams
+
+if TYPE_CHECKING:
+    from formflight.io.scenario import Scenario
 
 
 @dataclass(frozen=True)
@@ -103,6 +107,20 @@ class SimResult:
     world x, y [m]; NaN where none."""
     on_deck: np.ndarray | None = None
     """(N,) bool: the drone came down on the deck."""
+
+    def scenario(self) -> Scenario | None:
+        """The scenario (and case) run, from the text the result carries.
+
+        None if that text no longer validates (a result from another version).
+        """
+        # Here, not at the top: the scenario loader is imported by the simulator.
+        from formflight.errors import ScenarioError
+        from formflight.io.scenario import parse_scenario
+
+        try:
+            return parse_scenario(self.scenario_text, self.scenario_name, self.case)
+        except ScenarioError:
+            return None
 
     @property
     def n_drones(self) -> int:

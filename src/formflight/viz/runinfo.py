@@ -11,8 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from formflight.dynamics.deck import Deck
-from formflight.errors import ScenarioError
-from formflight.io.scenario import Scenario, parse_scenario
+from formflight.io.scenario import Wind
 from formflight.planning.hierarchy import tree_from_drones
 from formflight.planning.recovery import SLOT_MOVE, SlotMove, parse_move
 from formflight.simulation.result import Event, SimResult
@@ -27,17 +26,6 @@ INSTANT_KINDS = (
     "divergence",
     "motor_cut",
 )
-
-
-@dataclass(frozen=True)
-class WindSpan:
-    """A wind step or gust acting from ``start`` to ``end`` [s] on ``drones`` (indices)."""
-
-    start: float
-    end: float
-    shape: str
-    force: tuple[float, float, float]
-    drones: tuple[int, ...]
 
 
 @dataclass(frozen=True)
@@ -57,7 +45,7 @@ class RunInfo:
         Centre distance below which two drones touch [m]: ``[metrics]
         collision_distance``, else twice the largest drone radius (the
         default of ``metrics.summarize``).
-    winds : tuple of WindSpan
+    winds : tuple of Wind
     instants : tuple of Event
         Failures, detections, slot moves, touchdowns, crashes and divergences,
         in time order.
@@ -73,7 +61,7 @@ class RunInfo:
     depth: np.ndarray
     safe_distance: float | None
     collision_distance: float
-    winds: tuple[WindSpan, ...]
+    winds: tuple[Wind, ...]
     instants: tuple[Event, ...]
     slot_moves: tuple[tuple[float, SlotMove], ...] = ()
     failed_at: np.ndarray | None = None
@@ -127,12 +115,12 @@ def run_info(result: SimResult) -> RunInfo:
     for e in result.events:
         if e.kind == "rotor_failure" and 0 <= e.drone < n:
             failed[e.drone] = min(failed[e.drone], e.time)
-    scenario = _scenario(result)
+    scenario = result.scenario()
     if scenario is None:
         # A result written by another version whose text no longer validates:
         # draw what the arrays alone say.
         winds = tuple(
-            WindSpan(e.time, e.time, "wind", (0.0, 0.0, 0.0), (e.drone,))
+            Wind(e.time, e.time, "wind", (0.0, 0.0, 0.0), (e.drone,))
             for e in result.events
             if e.kind == "wind"
         )
@@ -144,7 +132,7 @@ def run_info(result: SimResult) -> RunInfo:
         tree = tree_from_drones(scenario.drones, scenario.formation.coupling)
         parent, depth = tree.parent, tree.depth()
     collision = scenario.metrics.collision_distance or default_collision
-    winds = tuple(WindSpan(w.start, w.end, w.shape, w.force, w.drones) for w in scenario.winds)
+    winds = scenario.winds
     return RunInfo(
         parent=parent,
         depth=np.zeros(n, dtype=int) if depth is None else depth,
@@ -175,10 +163,3 @@ def featured_drones(info: RunInfo, n_drones: int, count: int = 4) -> list[int]:
         if i not in picked:
             picked.append(i)
     return sorted(picked[:count], key=lambda i: (info.depth[i], i))
-
-
-def _scenario(result: SimResult) -> Scenario | None:
-    try:
-        return parse_scenario(result.scenario_text, result.scenario_name, case=result.case)
-    except ScenarioError:
-        return None
