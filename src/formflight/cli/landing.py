@@ -9,6 +9,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from formflight.cli.main import fmt
 from formflight.errors import FormflightError
 from formflight.simulation import landing_sweep as ls
 
@@ -63,13 +64,5 @@ def landing_sweep(
     for title in COLUMNS.values():
         table.add_column(escape(title), justify="right")
     for row in rows:
-        table.add_row(*(_cell(row[k]) for k in COLUMNS))
+        table.add_row(*(fmt(row[k]) for k in COLUMNS))
     out.print(table)
-
-
-def _cell(v: object) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return f"{v:.3g}"
-    return str(v)

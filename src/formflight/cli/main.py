@@ -170,11 +170,11 @@ def compare_command(
         table.add_column(escape(title), justify="right")
     for r in runs:
         swarm = r.metrics["swarm"]
-        table.add_row(r.case, r.controller, *(_fmt(swarm[k]) for k in list(cols.values())[2:]))
+        table.add_row(r.case, r.controller, *(fmt(swarm[k]) for k in list(cols.values())[2:]))
     out.print(table)
     for case, ratio in ratios.items():
         out.print(
-            f"{case}: SMC/LQR swarm settling ratio {_fmt(ratio)} "
+            f"{case}: SMC/LQR swarm settling ratio {fmt(ratio)} "
             f"(thesis, nominal: {THESIS_SMC_OVER_LQR})",
             markup=False,
         )
@@ -232,7 +232,7 @@ def reconfigure_command(
         table.add_row(str(row["drone"]), str(row["slot"]), target, f"{moves[k]:.3f}")
     out.print(table)
     for key in ("total_distance_m", "max_distance_m", "min_separation_m", "compute_time_s"):
-        out.print(f"{key}: {_fmt(summary[key])}", markup=False)
+        out.print(f"{key}: {fmt(summary[key])}", markup=False)
     out.print(f"capt_condition_holds: {summary['capt_condition_holds']}", markup=False)
 
 
@@ -368,7 +368,8 @@ def _write_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def _fmt(v: Any) -> str:
+def fmt(v: Any) -> str:
+    """A table cell: '-' for None, 3 significant digits for a float."""
     if v is None:
         return "-"
     if isinstance(v, float):
@@ -382,7 +383,7 @@ def _print_metrics(summary: dict[str, Any]) -> None:
     table.add_column("swarm metric")
     table.add_column("value", justify="right")
     for key, value in swarm.items():
-        table.add_row(key, _fmt(value))
+        table.add_row(key, fmt(value))
     out.print(table)
     drones = summary["metrics"]["drones"]
     if not drones:
@@ -401,5 +402,5 @@ def _print_metrics(summary: dict[str, Any]) -> None:
     for title in columns.values():
         per.add_column(escape(title), justify="right")
     for d in drones[:20]:
-        per.add_row(d["id"], *(_fmt(d[k]) for k in columns))
+        per.add_row(d["id"], *(fmt(d[k]) for k in columns))
     out.print(per)
