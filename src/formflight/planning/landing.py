@@ -35,14 +35,19 @@ import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from formflight.dynamics import layout as L
-from formflight.dynamics.deck import DS_X, DS_Y, Deck
+from formflight.dynamics.deck import DS_X, DS_Y, DS_Z, Deck
 from formflight.io.scenario import Scenario
 from formflight.io.schema import LandingSpec, MismatchSpec, NoiseSpec
 from formflight.planning.base import Inbox
+from formflight.planning.deck_estimator import DeckEstimator
+
+if TYPE_CHECKING:
+    from formflight.simulation.result import SimResult
 
 APPROACH, ALIGN, DESCEND = 0, 1, 2
 PHASE_NAMES = ("approach", "align", "descend")
@@ -105,56 +110,80 @@ def _probe_scenario(scenario: Scenario, duration: float) -> Scenario:
     )
 
 
-def identify_response(
-    scenario: Scenario, deck: Deck, controller: str | None = None
-) -> LoopResponse:
-    """Identify the closed loop's ramp lag and its gains at the deck's frequencies by simulation.
+class LoopIdentifier:
+    """Identifies one drone's closed loop by simulation, each probe flown once.
 
     Flies one drone of the scenario's plant, controller and rates (nominal,
-    no noise) along a ramp in x and z and along sinusoids in y and z at the
-    sway and heave frequencies; the gains are least-squares fits of the last
-    periods.
+    no noise): a ramp in x and in z for the lags, a sinusoid in y or z for the
+    gain at a frequency (least squares over the last periods). Gains are
+    cached by frequency rounded to 1 mHz.
     """
-    from formflight.simulation.run import run  # here: the simulator imports planning
 
-    def ramp(axis: int) -> float:
-        sp = np.array([*_HOVER, 0.0])
+    def __init__(self, scenario: Scenario, controller: str | None = None) -> None:
+        self._scenario = scenario
+        self._controller = controller
+        self._gains: dict[tuple[int, float], complex] = {}
+        self.lag_xy = self._ramp(L.SP_X)
+        self.lag_z = self._ramp(L.SP_Z)
+
+    def _fly(self, duration: float, setpoint: Callable[[float], np.ndarray]) -> SimResult:
+        from formflight.simulation.run import run  # here: the simulator imports planning
+
+        sc = _probe_scenario(self._scenario, duration)
+        return run(sc, self._controller, _Probe(setpoint))
+
+    def _ramp(self, axis: int) -> float:
+        hover = np.array([*_HOVER, 0.0])
 
         def f(t: float) -> np.ndarray:
-            out = sp.copy()
+            out = hover.copy()
             out[axis] += _RAMP_SPEED * t
             return out
 
-        res = run(_probe_scenario(scenario, _RAMP_TIME), controller, _Probe(f))
+        res = self._fly(_RAMP_TIME, f)
         tail = res.time > _RAMP_TIME - 2.0
         lag = _RAMP_SPEED * res.time[tail] + _HOVER[axis] - res.positions[tail, 0, axis]
         return float(lag.mean() / _RAMP_SPEED)
 
-    def gain(axis: int, frequency: float) -> complex:
+    def gain(self, axis: int, frequency: float) -> complex:
+        """``G(jw)`` of setpoint to position along ``axis`` at ``frequency`` [Hz]; 1 at 0."""
         if frequency <= 0.0:
             return complex(1.0)
+        key = (axis, round(frequency, 3))
+        if key in self._gains:
+            return self._gains[key]
         w = 2.0 * math.pi * frequency
-        sp = np.array([*_HOVER, 0.0])
+        hover = np.array([*_HOVER, 0.0])
 
         def f(t: float) -> np.ndarray:
-            out = sp.copy()
+            out = hover.copy()
             out[axis] += _PROBE_AMPLITUDE * math.sin(w * t)
             return out
 
         periods = _PROBE_PERIODS / frequency
-        res = run(_probe_scenario(scenario, periods), controller, _Probe(f))
+        res = self._fly(periods, f)
         t = res.time
         tail = t > periods - _FIT_PERIODS / frequency
         basis = np.column_stack([np.sin(w * t[tail]), np.cos(w * t[tail]), np.ones(tail.sum())])
         (a, b, _), *_ = np.linalg.lstsq(basis, res.positions[tail, 0, axis] - _HOVER[axis])
-        return complex(a, b) / _PROBE_AMPLITUDE
+        self._gains[key] = complex(a, b) / _PROBE_AMPLITUDE
+        return self._gains[key]
 
-    return LoopResponse(
-        lag_xy=ramp(L.SP_X),
-        lag_z=ramp(L.SP_Z),
-        gain_y=gain(L.SP_Y, deck.sway_frequency if deck.sway_amplitude > 0 else 0.0),
-        gain_z=gain(L.SP_Z, deck.heave_frequency if deck.heave_amplitude > 0 else 0.0),
-    )
+    def response(self, deck: Deck) -> LoopResponse:
+        """The loop's response to the motion of ``deck``."""
+        return LoopResponse(
+            lag_xy=self.lag_xy,
+            lag_z=self.lag_z,
+            gain_y=self.gain(L.SP_Y, deck.sway_frequency if deck.sway_amplitude > 0 else 0.0),
+            gain_z=self.gain(L.SP_Z, deck.heave_frequency if deck.heave_amplitude > 0 else 0.0),
+        )
+
+
+def identify_response(
+    scenario: Scenario, deck: Deck, controller: str | None = None
+) -> LoopResponse:
+    """The closed loop's ramp lags and its gains at the deck's frequencies (``LoopIdentifier``)."""
+    return LoopIdentifier(scenario, controller).response(deck)
 
 
 def compensated_pad(deck: Deck, response: LoopResponse, t: float) -> np.ndarray:
@@ -195,13 +224,17 @@ class LandingGuidance:
     """The leader's mission: approach, align over and descend onto its pad (rules 1-3).
 
     A leader planner for ``HierarchyPlanner``: only the leader's row of its
-    ``(N, 4)`` output is meaningful.
+    ``(N, 4)`` output is meaningful. Each tick it measures the deck's centre
+    (``deck.state``, position only), and it leads the deck by the motion a
+    ``DeckEstimator`` fits to those measurements (refitted every
+    ``REFIT_PERIOD`` and on each phase change), through the loop response of
+    ``identifier`` at the fitted frequencies.
 
     Parameters
     ----------
     deck : Deck
-    response : LoopResponse
-        From ``identify_response``.
+        The real deck, read only as the measured centre position.
+    identifier : LoopIdentifier
     spec : LandingSpec
     leader : int
         Index of the leader.
@@ -212,10 +245,12 @@ class LandingGuidance:
         Planner period [s].
     """
 
+    REFIT_PERIOD = 1.0  # s
+
     def __init__(
         self,
         deck: Deck,
-        response: LoopResponse,
+        identifier: LoopIdentifier,
         spec: LandingSpec,
         leader: int,
         pad: np.ndarray,
@@ -223,7 +258,7 @@ class LandingGuidance:
         dt: float,
     ) -> None:
         self.deck = deck
-        self.response = response
+        self.identifier = identifier
         self.spec = spec
         self.leader = leader
         self.pad = np.asarray(pad, dtype=float)
@@ -235,20 +270,35 @@ class LandingGuidance:
         self._integral = np.zeros(2)
         self._home: np.ndarray | None = None
         self._climbed = False
-        self._deck_top = deck.position[2] + deck.heave_amplitude
+        self._deck_top = -math.inf
+        self.estimator = DeckEstimator(deck.length, deck.width)
+        self.model: Deck | None = None
+        self._fitted_at = -math.inf
+        self.response = LoopResponse(identifier.lag_xy, identifier.lag_z, 1.0 + 0j, 1.0 + 0j)
+
+    def _refit(self, t: float, phase_changed: bool) -> Deck:
+        if self.model is None or phase_changed or t - self._fitted_at >= self.REFIT_PERIOD:
+            self.model = self.estimator.model()
+            self._fitted_at = t
+            if phase_changed:  # the sinusoids' inverse, at the frequencies fitted so far
+                self.response = self.identifier.response(self.model)
+        return self.model
 
     def setpoints(self, inbox: Inbox) -> np.ndarray:
         """The leader's setpoint for this tick, in row ``leader`` of an ``(N, 4)`` array."""
         t = inbox.time
         spec = self.spec
         me = inbox.own_state[self.leader]
-        centre = self.deck.state(t)
-        error = centre[[DS_X, DS_Y]] + self.pad - me[[L.X, L.Y]]
+        centre = self.deck.state(t)[[DS_X, DS_Y, DS_Z]]  # the measurement
+        self.estimator.update(t, centre)
+        self._deck_top = max(self._deck_top, float(centre[2]))
+        error = centre[:2] + self.pad - me[[L.X, L.Y]]
         near = float(np.linalg.norm(error)) < spec.integral_radius
         if near:
             limit = spec.integral_limit
             self._integral = np.clip(self._integral + spec.integral_gain * error * self._dt,
                                      -limit, limit)  # fmt: skip
+        phase = self.phase
         if self.phase == APPROACH and near:
             self.phase = ALIGN
         if self.phase == ALIGN:
@@ -257,12 +307,13 @@ class LandingGuidance:
             if t - self._aligned_since >= spec.align_time:
                 self.phase = DESCEND
                 self.descent_start = t
+        model = self._refit(t, self.phase != phase)
         s = t - self.descent_start if self.phase == DESCEND else -1.0
         # The height profile is led by the vertical lag, like the deck's ramp; the
         # lead grows from 0 over the first lag time so the start has no jump (a jump
         # would hold the loosely coupled followers back, rule 3 of planning.hierarchy).
         h = descent_height(spec, s + min(s, self.response.lag_z) if s >= 0.0 else s)
-        target = compensated_pad(self.deck, self.response, t)
+        target = compensated_pad(model, self.response, t)
         out = np.zeros((self._n, L.N_SETPOINT))
         out[self.leader, :2] = target[:2] + self.pad + self._integral
         if self._home is None:
@@ -284,7 +335,7 @@ def landing_guidance(
     assert pad is not None  # the scenario loader checks every drone has one
     return LandingGuidance(
         scenario.deck,
-        identify_response(scenario, scenario.deck, controller),
+        LoopIdentifier(scenario, controller),
         scenario.landing,
         leader,
         pad,
