@@ -238,6 +238,7 @@ class LandingSpec(_Strict):
 
     approach_height: Positive = 1.5  # m above the deck while approaching
     align_tolerance: Positive = 0.05  # m, leader's horizontal pad error to start down
+    formation_tolerance: Positive = 0.1  # m, every drone's pad error to start down
     align_time: NonNegative = 1.0  # s held within the tolerance
     descent_time_constant: Positive = 1.5  # s, exponential part of the descent
     touchdown_speed: Positive = 0.1  # m/s relative to the deck, the last part

@@ -13,7 +13,9 @@ is ours (docs/landing.md):
    the pads' offsets, so each arrives over its own pad.
 2. **Align.** The leader measures its pad's position and its own (GPS-like,
    every planner tick). Once its horizontal error stays within
-   ``align_tolerance`` for ``align_time`` it starts down.
+   ``align_tolerance``, and every drone's error to its own pad within
+   ``formation_tolerance`` (each drone reports it up the tree), for
+   ``align_time``, and its deck estimate has converged, it starts down.
 3. **Descend.** Its height above the deck follows ``h' = -max(touchdown_speed,
    h / descent_time_constant)``: exponential from the approach height, then
    a constant ``touchdown_speed`` relative to the deck, to ``overshoot``
@@ -228,7 +230,9 @@ class LandingGuidance:
     (``deck.state``, position only), and it leads the deck by the motion a
     ``DeckEstimator`` fits to those measurements (refitted every
     ``REFIT_PERIOD`` and on each phase change), through the loop response of
-    ``identifier`` at the fitted frequencies.
+    ``identifier`` at the fitted frequencies. It starts down only once the
+    fit has converged: two fits a second apart predict the same deck motion
+    over the next ``PREDICTION_SPAN`` to within ``CONVERGED_TOLERANCE``.
 
     Parameters
     ----------
@@ -238,14 +242,16 @@ class LandingGuidance:
     spec : LandingSpec
     leader : int
         Index of the leader.
-    pad : ndarray (2,)
-        The leader's pad relative to the deck centre [m].
-    n_drones : int
+    pads : ndarray (N, 2)
+        Every drone's pad relative to the deck centre [m].
     dt : float
         Planner period [s].
     """
 
     REFIT_PERIOD = 1.0  # s
+    PREDICTION_SPAN = 5.0  # s
+    CONVERGED_TOLERANCE = 0.01  # m
+    BLEND_TIME = 1.0  # s, at most REFIT_PERIOD
 
     def __init__(
         self,
@@ -253,16 +259,16 @@ class LandingGuidance:
         identifier: LoopIdentifier,
         spec: LandingSpec,
         leader: int,
-        pad: np.ndarray,
-        n_drones: int,
+        pads: np.ndarray,
         dt: float,
     ) -> None:
         self.deck = deck
         self.identifier = identifier
         self.spec = spec
         self.leader = leader
-        self.pad = np.asarray(pad, dtype=float)
-        self._n = n_drones
+        self.pads = np.asarray(pads, dtype=float)
+        self.pad = self.pads[leader]
+        self._n = self.pads.shape[0]
         self._dt = dt
         self.phase = APPROACH
         self._aligned_since = math.inf
@@ -273,16 +279,43 @@ class LandingGuidance:
         self._deck_top = -math.inf
         self.estimator = DeckEstimator(deck.length, deck.width)
         self.model: Deck | None = None
+        self.converged = False
+        self._previous: tuple[Deck, LoopResponse] | None = None
         self._fitted_at = -math.inf
         self.response = LoopResponse(identifier.lag_xy, identifier.lag_z, 1.0 + 0j, 1.0 + 0j)
 
-    def _refit(self, t: float, phase_changed: bool) -> Deck:
+    def _refit(self, t: float, phase_changed: bool) -> None:
         if self.model is None or phase_changed or t - self._fitted_at >= self.REFIT_PERIOD:
-            self.model = self.estimator.model()
+            model = self.estimator.model()
+            if self.model is not None:
+                # Converged: the new fit predicts what the last one did, over the
+                # next few seconds (the descent's span), to within CONVERGED_TOLERANCE.
+                ahead = t + np.linspace(0.0, self.PREDICTION_SPAN, 31)
+                gap = np.abs(model.state(ahead)[:, :3] - self.model.state(ahead)[:, :3]).max()
+                self.converged = bool(gap < self.CONVERGED_TOLERANCE)
+            self._previous = self._lead_source(t)
+            self.model = model
             self._fitted_at = t
             if phase_changed:  # the sinusoids' inverse, at the frequencies fitted so far
                 self.response = self.identifier.response(self.model)
-        return self.model
+
+    def _lead_source(self, t: float) -> tuple[Deck, LoopResponse] | None:
+        return None if self.model is None else (self.model, self.response)
+
+    def _target(self, t: float) -> np.ndarray:
+        """The compensated deck centre, blended from the previous fit over ``BLEND_TIME``.
+
+        A new fit or new gains move the target by a step; a step would count as
+        a new target upstream and hold the loosely coupled followers back
+        (rule 3 of planning.hierarchy), so the target moves over smoothly.
+        """
+        assert self.model is not None
+        new = compensated_pad(self.model, self.response, t)
+        if self._previous is None:
+            return new
+        alpha = min(1.0, (t - self._fitted_at) / self.BLEND_TIME)
+        old = compensated_pad(*self._previous, t)
+        return old + alpha * (new - old)
 
     def setpoints(self, inbox: Inbox) -> np.ndarray:
         """The leader's setpoint for this tick, in row ``leader`` of an ``(N, 4)`` array."""
@@ -302,18 +335,24 @@ class LandingGuidance:
         if self.phase == APPROACH and near:
             self.phase = ALIGN
         if self.phase == ALIGN:
-            aligned = np.linalg.norm(error) <= spec.align_tolerance
+            # Every drone over its own pad: each reports it up the tree (here, read
+            # from the rows of the inbox, each from that drone's own estimate).
+            over = centre[:2] + self.pads - inbox.own_state[:, [L.X, L.Y]]
+            aligned = bool(
+                np.linalg.norm(error) <= spec.align_tolerance
+                and np.linalg.norm(over, axis=1).max() <= spec.formation_tolerance
+            )
             self._aligned_since = min(self._aligned_since, t) if aligned else math.inf
-            if t - self._aligned_since >= spec.align_time:
+            if t - self._aligned_since >= spec.align_time and self.converged:
                 self.phase = DESCEND
                 self.descent_start = t
-        model = self._refit(t, self.phase != phase)
+        self._refit(t, self.phase != phase)
         s = t - self.descent_start if self.phase == DESCEND else -1.0
         # The height profile is led by the vertical lag, like the deck's ramp; the
         # lead grows from 0 over the first lag time so the start has no jump (a jump
         # would hold the loosely coupled followers back, rule 3 of planning.hierarchy).
         h = descent_height(spec, s + min(s, self.response.lag_z) if s >= 0.0 else s)
-        target = compensated_pad(model, self.response, t)
+        target = self._target(t)
         out = np.zeros((self._n, L.N_SETPOINT))
         out[self.leader, :2] = target[:2] + self.pad + self._integral
         if self._home is None:
@@ -331,14 +370,12 @@ def landing_guidance(
     """The scenario's landing guidance for its leader, with the loop response identified."""
     if scenario.deck is None or scenario.landing is None:
         raise ValueError("landing guidance needs a scenario with [deck] and [landing]")
-    pad = scenario.drones[leader].pad
-    assert pad is not None  # the scenario loader checks every drone has one
+    pads = np.array([d.pad for d in scenario.drones])  # the loader checks each has one
     return LandingGuidance(
         scenario.deck,
         LoopIdentifier(scenario, controller),
         scenario.landing,
         leader,
-        pad,
-        scenario.n_drones,
+        pads,
         scenario.simulation.dt_planner,
     )
