@@ -22,13 +22,13 @@ is ours (docs/landing.md):
    below the surface so that contact is certain.
 
 Tracking a moving target with position setpoints alone lags. The deck's
-motion is a ramp plus sinusoids, so the leader pre-compensates it with the
-closed loop's own response, identified once by flying one drone of the same
-plant and controller (``identify_response``): the ramp is led by the loop's
-lag time, each sinusoid is scaled by ``1/|G(jw)|`` and advanced by
-``-arg G(jw)``. An integral of the measured pad error (gain ``integral_gain``)
-removes what the model misses. The leader is given the deck's motion model
-(velocity, heave and sway); a real deck would need an estimator for it.
+motion is a ramp plus sinusoids: the leader fits that family to the deck
+centre positions it has measured (``planning.deck_estimator``) and
+pre-compensates the fit with the closed loop's own response, identified by
+flying one drone of the same plant and controller (``LoopIdentifier``): the
+ramp is led by the loop's lag time, each sinusoid is scaled by ``1/|G(jw)|``
+and advanced by ``-arg G(jw)``. An integral of the measured pad error (gain
+``integral_gain``) removes what the model misses.
 """
 
 from __future__ import annotations
