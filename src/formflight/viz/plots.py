@@ -12,6 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from mpl_toolkits.mplot3d import Axes3D
@@ -116,13 +117,7 @@ def tracking_error_figure(result: SimResult, info: RunInfo | None = None) -> Fig
         ax.plot(t, np.nanmax(err, axis=1), color="tab:red", lw=1.0, label="max over drones")
         ax.plot(t, np.nanpercentile(err, 90, axis=1), color="tab:orange", lw=1.0, label="90 %")
         ax.plot(t, np.nanmedian(err, axis=1), color="tab:blue", lw=1.0, label="median")
-    handles, _ = ax.get_legend_handles_labels()
-    handles += mark_events(ax, info, result.drone_ids)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("|position - setpoint| [m]")
-    ax.grid(alpha=0.3)
-    ax.set_title(f"{_name(result)}: tracking error", fontsize=11)
-    fig.legend(handles=handles, loc="outside right upper", fontsize=8)
+    _finish_time_axis(fig, ax, result, info, "|position - setpoint| [m]", "tracking error")
     return fig
 
 
@@ -154,14 +149,10 @@ def separation_figure(result: SimResult, info: RunInfo | None = None) -> Figure:
         lw=1.0,
         label=f"collision distance {info.collision_distance:g} m",
     )
-    handles, _ = ax.get_legend_handles_labels()
-    handles += mark_events(ax, info, result.drone_ids)
     ax.set_ylim(bottom=0.0)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("min distance between drones [m]")
-    ax.grid(alpha=0.3)
-    ax.set_title(f"{_name(result)}: inter-drone separation", fontsize=11)
-    fig.legend(handles=handles, loc="outside right upper", fontsize=8)
+    _finish_time_axis(
+        fig, ax, result, info, "min distance between drones [m]", "inter-drone separation"
+    )
     return fig
 
 
@@ -306,13 +297,9 @@ def deck_altitude_figure(result: SimResult, info: RunInfo | None = None) -> Figu
         ax.plot(t, np.nanmedian(height, axis=1), color="tab:blue", lw=1.0, label="median")
         ax.plot(t, np.nanmin(height, axis=1), color="tab:green", lw=1.0, label="lowest drone")
     ax.axhline(0.0, color="0.2", lw=1.0, label="deck surface")
-    handles, _ = ax.get_legend_handles_labels()
-    handles += mark_events(ax, info, result.drone_ids)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("height above the deck [m]")
-    ax.grid(alpha=0.3)
-    ax.set_title(f"{_name(result)}: altitude above the moving deck", fontsize=11)
-    fig.legend(handles=handles, loc="outside right upper", fontsize=8)
+    _finish_time_axis(
+        fig, ax, result, info, "height above the deck [m]", "altitude above the moving deck"
+    )
     return fig
 
 
@@ -391,3 +378,16 @@ def _equal_xy(ax: Axes3D, pos: np.ndarray) -> None:
 def _name(result: SimResult) -> str:
     case = "" if result.case == "nominal" else f" [{result.case}]"
     return f"{result.scenario_name}{case} ({result.controller})"
+
+
+def _finish_time_axis(
+    fig: Figure, ax: Axes, result: SimResult, info: RunInfo, ylabel: str, title: str
+) -> None:
+    """Events marked, labels, grid, title, and one legend outside the axes."""
+    handles, _ = ax.get_legend_handles_labels()
+    handles += mark_events(ax, info, result.drone_ids)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    ax.set_title(f"{_name(result)}: {title}", fontsize=11)
+    fig.legend(handles=handles, loc="outside right upper", fontsize=8)
