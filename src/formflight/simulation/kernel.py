@@ -120,15 +120,24 @@ def _stop_motion(x):
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline="always")
-def _touch(x, i, contact, t, speed, hspeed, over, centre):
-    """Record drone i's contact with the surface at time t and hold it there."""
+def _touch(x, i, contact, t, v, over, centre):
+    """Record drone i's contact with the surface at time t, at world velocity ``v`` (3,).
+
+    Speeds are relative to the surface: the deck's (its state in ``centre``)
+    where ``over`` it, else the still ground. Returns the closing speed.
+    """
+    dvx = centre[DS_VX] if over else 0.0
+    dvy = centre[DS_VX + 1] if over else 0.0
+    dvz = centre[DS_VZ] if over else 0.0
+    speed = dvz - v[2]
     contact[i, C_TIME] = t
     contact[i, C_SPEED] = speed
-    contact[i, C_HSPEED] = hspeed
+    contact[i, C_HSPEED] = math.hypot(v[0] - dvx, v[1] - dvy)
     contact[i, C_TILT] = _tilt(x)
     contact[i, C_ON_DECK] = 1.0 if over else 0.0
     contact[i, C_DX] = x[L.X] - centre[DS_X] if over else x[L.X]
     contact[i, C_DY] = x[L.Y] - centre[DS_Y] if over else x[L.Y]
+    return speed
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline="always")
@@ -164,11 +173,7 @@ def _fall(x, i, contact, p, deck, ground_z, t, n_sub, h, wind, wind_mask, force,
         surf, over = surface_height(deck, ground_z, ts + h, x[L.X], x[L.Y], centre)
         if x[L.Z] <= surf:
             x[L.Z] = surf
-            dvx = centre[DS_VX] if over else 0.0
-            dvy = centre[DS_VX + 1] if over else 0.0
-            dvz = centre[DS_VZ] if over else 0.0
-            _touch(x, i, contact, ts + h, dvz - v[2], math.hypot(v[0] - dvx, v[1] - dvy), over,
-                   centre)  # fmt: skip
+            _touch(x, i, contact, ts + h, v, over, centre)
             contact[i, C_REASON] = REASON_IMPACT
             _stop_motion(x)
             return CRASHED
@@ -316,14 +321,9 @@ def _fly_drone(rhs, i, a, use_noise):
                 x[:] = xn
                 x[L.Z] = surf
                 world_velocity(x, rot, vw)
-                dvx = centre[DS_VX] if over else 0.0
-                dvy = centre[DS_VX + 1] if over else 0.0
-                dvz = centre[DS_VZ] if over else 0.0
-                speed = dvz - vw[2]
+                speed = _touch(x, i, contact, ts + h, vw, over, centre)
                 ok = not side and speed <= touchdown_limit and _tilt(x) <= max_landing_tilt
                 st = LANDED if ok else CRASHED
-                _touch(x, i, contact, ts + h, speed, math.hypot(vw[0] - dvx, vw[1] - dvy),
-                       over, centre)  # fmt: skip
                 contact[i, C_REASON] = (
                     REASON_NONE if ok else (REASON_SIDE if side else REASON_IMPACT)
                 )
