@@ -8,14 +8,16 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 from formflight.io.scenario import load_scenario
 
 # Publication II: nominal swarm settling 44 % shorter with SMC-PD than LQR-I.
 THESIS_SMC_OVER_LQR = 0.56
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -53,14 +55,23 @@ def compare(
     """
     for case in cases:  # fail on a bad file or case name before any run starts
         load_scenario(source, case)
-    jobs = [(case, ctrl) for case in cases for ctrl in controllers]
+    jobs = [(source, case, ctrl) for case in cases for ctrl in controllers]
+    return map_runs(_run_one, jobs, processes)
+
+
+def map_runs(fn: Callable[..., T], jobs: list[tuple], processes: int | None = None) -> list[T]:
+    """``[fn(*job) for job in jobs]``, in order, over worker processes.
+
+    Default one worker per core, up to the number of jobs; 1 runs everything
+    in this process. Independent runs of the simulator are the unit of work.
+    """
     workers = min(len(jobs), processes or os.cpu_count() or 1)
     if workers <= 1:
-        return [_run_one(source, case, ctrl) for case, ctrl in jobs]
+        return [fn(*job) for job in jobs]
     # Fork: the workers inherit the imported, compiled code instead of loading it again.
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = [pool.submit(_run_one, source, case, ctrl) for case, ctrl in jobs]
+        futures = [pool.submit(fn, *job) for job in jobs]
         return [f.result() for f in futures]
 
 

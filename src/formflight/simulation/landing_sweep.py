@@ -5,19 +5,17 @@ only those changed, and the formation's travel speed raised with the deck's
 (``deck speed + TRAVEL_MARGIN``, ours) so that the swarm can catch the deck at
 all; everything else (the approach, the descent, the gains, the heave
 frequency, the sway) is the scenario's. Points are independent runs, spread
-over processes like ``simulation.compare``.
+over processes by ``simulation.compare.map_runs``.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing as mp
-import os
-from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 from formflight.errors import ScenarioError
 from formflight.io.scenario import Scenario, load_scenario
+from formflight.simulation.compare import map_runs
 
 SPEEDS = (0.0, 1.0, 2.0, 3.0)
 HEAVES = (0.0, 0.15, 0.3, 0.5)
@@ -67,11 +65,5 @@ def landing_sweep(
 ) -> list[dict[str, Any]]:
     """One row per (plant, speed, heave), in that order: the landing metrics of ``FIELDS``."""
     sweep_point(load_scenario(source), plants[0], speeds[0], heaves[0])  # fail early
-    jobs = [(p, s, h) for p in plants for s in speeds for h in heaves]
-    workers = min(len(jobs), processes or os.cpu_count() or 1)
-    if workers <= 1:
-        return [_run_point(source, *job) for job in jobs]
-    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = [pool.submit(_run_point, source, *job) for job in jobs]
-        return [f.result() for f in futures]
+    jobs = [(source, p, s, h) for p in plants for s in speeds for h in heaves]
+    return map_runs(_run_point, jobs, processes)
