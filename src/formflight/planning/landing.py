@@ -293,14 +293,11 @@ class LandingGuidance:
                 ahead = t + np.linspace(0.0, self.PREDICTION_SPAN, 31)
                 gap = np.abs(model.state(ahead)[:, :3] - self.model.state(ahead)[:, :3]).max()
                 self.converged = bool(gap < self.CONVERGED_TOLERANCE)
-            self._previous = self._lead_source(t)
+            self._previous = None if self.model is None else (self.model, self.response)
             self.model = model
             self._fitted_at = t
             if phase_changed:  # the sinusoids' inverse, at the frequencies fitted so far
                 self.response = self.identifier.response(self.model)
-
-    def _lead_source(self, t: float) -> tuple[Deck, LoopResponse] | None:
-        return None if self.model is None else (self.model, self.response)
 
     def _target(self, t: float) -> np.ndarray:
         """The compensated deck centre, blended from the previous fit over ``BLEND_TIME``.
