@@ -109,14 +109,11 @@ def tracking_error_figure(result: SimResult, info: RunInfo | None = None) -> Fig
     t = result.time
     fig = new_figure(8.0, 4.2)
     ax = fig.add_subplot()
-    if result.n_drones <= MAX_LINES:
-        colours = drone_colours(result.n_drones)
-        for i, name in enumerate(result.drone_ids):
-            ax.plot(t, err[:, i], color=colours[i], lw=1.0, label=name)
-    else:
-        ax.plot(t, np.nanmax(err, axis=1), color="tab:red", lw=1.0, label="max over drones")
-        ax.plot(t, np.nanpercentile(err, 90, axis=1), color="tab:orange", lw=1.0, label="90 %")
-        ax.plot(t, np.nanmedian(err, axis=1), color="tab:blue", lw=1.0, label="median")
+    _per_drone_lines(ax, result, t, err, (
+        ("max over drones", "tab:red", lambda v: np.nanmax(v, axis=1)),
+        ("90 %", "tab:orange", lambda v: np.nanpercentile(v, 90, axis=1)),
+        ("median", "tab:blue", lambda v: np.nanmedian(v, axis=1)),
+    ))  # fmt: skip
     _finish_time_axis(fig, ax, result, info, "|position - setpoint| [m]", "tracking error")
     return fig
 
@@ -288,14 +285,11 @@ def deck_altitude_figure(result: SimResult, info: RunInfo | None = None) -> Figu
     t = result.time
     fig = new_figure(8.0, 4.2)
     ax = fig.add_subplot()
-    if result.n_drones <= MAX_LINES:
-        colours = drone_colours(result.n_drones)
-        for i, name in enumerate(result.drone_ids):
-            ax.plot(t, height[:, i], color=colours[i], lw=1.0, label=name)
-    else:
-        ax.plot(t, np.nanmax(height, axis=1), color="tab:red", lw=1.0, label="highest drone")
-        ax.plot(t, np.nanmedian(height, axis=1), color="tab:blue", lw=1.0, label="median")
-        ax.plot(t, np.nanmin(height, axis=1), color="tab:green", lw=1.0, label="lowest drone")
+    _per_drone_lines(ax, result, t, height, (
+        ("highest drone", "tab:red", lambda v: np.nanmax(v, axis=1)),
+        ("median", "tab:blue", lambda v: np.nanmedian(v, axis=1)),
+        ("lowest drone", "tab:green", lambda v: np.nanmin(v, axis=1)),
+    ))  # fmt: skip
     ax.axhline(0.0, color="0.2", lw=1.0, label="deck surface")
     _finish_time_axis(
         fig, ax, result, info, "height above the deck [m]", "altitude above the moving deck"
@@ -391,3 +385,20 @@ def _finish_time_axis(
     ax.grid(alpha=0.3)
     ax.set_title(f"{_name(result)}: {title}", fontsize=11)
     fig.legend(handles=handles, loc="outside right upper", fontsize=8)
+
+
+def _per_drone_lines(
+    ax: Axes,
+    result: SimResult,
+    t: np.ndarray,
+    values: np.ndarray,
+    summaries: tuple[tuple[str, str, Callable[[np.ndarray], np.ndarray]], ...],
+) -> None:
+    """A line per drone for a small swarm, else the ``(label, colour, reduce)`` summaries."""
+    if result.n_drones <= MAX_LINES:
+        colours = drone_colours(result.n_drones)
+        for i, name in enumerate(result.drone_ids):
+            ax.plot(t, values[:, i], color=colours[i], lw=1.0, label=name)
+        return
+    for label, colour, reduce in summaries:
+        ax.plot(t, reduce(values), color=colour, lw=1.0, label=label)
