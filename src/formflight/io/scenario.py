@@ -322,34 +322,30 @@ def _resolve(spec: ScenarioSpec, text: str, source: str) -> Scenario:
 
 
 def _deck(source: str, spec: ScenarioSpec, drones: list[DroneSetup]) -> Deck | None:
-    """The scenario's deck; pads need one and must lie on it."""
-    d = spec.deck
-    if spec.landing is not None:
-        if d is None or spec.formation is None:
-            raise ScenarioError(f"{source}: landing: needs a [deck] and a [formation] table")
-        for i, drone in enumerate(drones):
-            if drone.pad is None:
-                raise ScenarioError(f"{source}: drones.list[{i}].pad: missing (landing needs one)")
-        by_id = {drone.id: drone for drone in drones}
-        for i, drone in enumerate(drones):
-            if drone.parent is None or drone.offset is None or drone.pad is None:
-                continue
-            parent_pad = by_id[drone.parent].pad
-            assert parent_pad is not None
+    """The scenario's deck. Pads need one and must lie on it; landing needs a pad per
+    drone, and each follower's offset equal to its pad's offset from its parent's."""
+    d, landing = spec.deck, spec.landing is not None
+    if landing and (d is None or spec.formation is None):
+        raise ScenarioError(f"{source}: landing: needs a [deck] and a [formation] table")
+    pads = {drone.id: drone.pad for drone in drones}
+    for i, drone in enumerate(drones):
+        key = f"{source}: drones.list[{i}]"
+        if drone.pad is None:
+            if landing:
+                raise ScenarioError(f"{key}.pad: missing (landing needs one)")
+            continue
+        if d is None:
+            raise ScenarioError(f"{key}.pad: a landing pad needs a [deck] table")
+        if abs(drone.pad[0]) > 0.5 * d.size[0] or abs(drone.pad[1]) > 0.5 * d.size[1]:
+            raise ScenarioError(f"{key}.pad: {list(drone.pad)} lies off the {d.size} m deck")
+        parent_pad = pads.get(drone.parent) if drone.parent is not None else None
+        if landing and drone.offset is not None and parent_pad is not None:
             want = [*(drone.pad - parent_pad), 0.0]
             if not np.allclose(drone.offset, want, atol=1e-9):
                 raise ScenarioError(
-                    f"{source}: drones.list[{i}].offset: {list(drone.offset)} must be the pad's "
-                    f"offset to its parent's pad, {want}, so that it lands on its pad"
+                    f"{key}.offset: {list(drone.offset)} must be the pad's offset to its "
+                    f"parent's pad, {want}, so that it lands on its pad"
                 )
-    for i, drone in enumerate(drones):
-        if drone.pad is None:
-            continue
-        key = f"{source}: drones.list[{i}].pad"
-        if d is None:
-            raise ScenarioError(f"{key}: a landing pad needs a [deck] table")
-        if abs(drone.pad[0]) > 0.5 * d.size[0] or abs(drone.pad[1]) > 0.5 * d.size[1]:
-            raise ScenarioError(f"{key}: {list(drone.pad)} lies off the {d.size} m deck")
     if d is None:
         return None
     x, y, z = d.position
