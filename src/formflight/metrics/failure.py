@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from formflight.metrics import separation
+from formflight.metrics.jsonable import json_ready
 from formflight.simulation.result import SimResult
 
 if TYPE_CHECKING:
@@ -55,12 +56,7 @@ class FailureMetrics:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict for JSON, non-finite floats as None."""
-        out: dict[str, Any] = {}
-        for key, value in self.__dict__.items():
-            if isinstance(value, float) and not math.isfinite(value):
-                value = None
-            out[key] = value
-        return out
+        return json_ready(self)
 
 
 def has_failure(result: SimResult) -> bool:

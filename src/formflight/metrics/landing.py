@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from formflight.metrics.jsonable import json_ready
 from formflight.simulation import kernel
 from formflight.simulation.result import SimResult
 
@@ -43,10 +44,7 @@ class LandingMetrics:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict for JSON, non-finite floats as None."""
-        return {
-            k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-            for k, v in self.__dict__.items()
-        }
+        return json_ready(self)
 
 
 def landing_errors(result: SimResult, pads: np.ndarray) -> np.ndarray:

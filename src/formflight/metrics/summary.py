@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -11,6 +10,7 @@ import numpy as np
 
 from formflight.metrics import energy, separation
 from formflight.metrics.failure import FailureMetrics, failure_metrics, has_failure
+from formflight.metrics.jsonable import json_ready
 from formflight.metrics.landing import LandingMetrics, landing_metrics
 from formflight.metrics.step import StepMetrics, step_metrics
 from formflight.simulation import kernel
@@ -37,7 +37,7 @@ class DroneMetrics:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict for JSON, NaN and inf as None."""
-        return _json_ready(self)
+        return json_ready(self)
 
 
 @dataclass(frozen=True)
@@ -62,7 +62,7 @@ class SwarmMetrics:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict for JSON, NaN and inf as None."""
-        return _json_ready(self)
+        return json_ready(self)
 
 
 @dataclass(frozen=True)
@@ -194,14 +194,3 @@ def _nanmax(values: np.ndarray) -> float:
     """Largest non-NaN value; NaN if there is none."""
     finite = values[~np.isnan(values)]
     return float(finite.max()) if finite.size else math.nan
-
-
-def _json_ready(obj: DroneMetrics | SwarmMetrics) -> dict[str, Any]:
-    """Fields of a metrics dataclass as plain Python values, non-finite floats as None."""
-    out: dict[str, Any] = {}
-    for field in dataclasses.fields(obj):
-        value = getattr(obj, field.name)
-        if isinstance(value, float) and not math.isfinite(value):
-            value = None
-        out[field.name] = value
-    return out

@@ -26,6 +26,7 @@ from scipy.spatial.distance import cdist
 
 from formflight.dynamics.params import QuadParams
 from formflight.errors import FormflightError
+from formflight.metrics.jsonable import json_ready
 from formflight.planning.reconfigure import (
     METHODS,
     assign,
@@ -155,7 +156,7 @@ class BenchmarkRow:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict for JSON, NaN and inf as None."""
-        return _json_ready(dataclasses.asdict(self))
+        return json_ready(dataclasses.asdict(self))
 
 
 @dataclass(frozen=True)
@@ -179,7 +180,7 @@ class PlanRow:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict for JSON, NaN and inf as None."""
-        return _json_ready(dataclasses.asdict(self))
+        return json_ready(dataclasses.asdict(self))
 
 
 @dataclass(frozen=True)
@@ -291,7 +292,7 @@ class LambdaRow:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict for JSON."""
-        return _json_ready(dataclasses.asdict(self))
+        return json_ready(dataclasses.asdict(self))
 
 
 def slot_counts(
@@ -468,7 +469,3 @@ def findings(rows: Sequence[BenchmarkRow], lam_rows: Sequence[LambdaRow]) -> lis
             )
         )
     return out
-
-
-def _json_ready(d: dict[str, Any]) -> dict[str, Any]:
-    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()}
