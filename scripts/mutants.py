@@ -220,6 +220,9 @@ def mutants_of(source: str, file: str = "<src>") -> list[Mutant]:
         for n in ast.walk(tree)
         if isinstance(n, ast.UnaryOp) and isinstance(n.op, ast.USub)
     }
+    # On an array of known rank, axis=k and shape[k] name the same axis as
+    # axis=k-ndim and shape[k-ndim]: negating them gives equivalent mutants only.
+    axis_indices = _axis_index_constants(tree)
     for node in ast.walk(tree):
         if id(node) in skip:
             continue
@@ -249,7 +252,7 @@ def mutants_of(source: str, file: str = "<src>") -> list[Mutant]:
                 edits.append((s, e, _number_text(new), "constant"))
         elif isinstance(node, ast.Constant) and _is_number(node.value):
             s, e = off.span(node)
-            if id(node) not in negated and node.value != 0:
+            if id(node) not in negated and node.value != 0 and id(node) not in axis_indices:
                 edits.append((s, e, _number_text(-node.value), "negate"))
             if id(node) not in negated:
                 edits.append((s, e, _number_text(_constant_replacement(node.value)), "constant"))
@@ -293,6 +296,21 @@ def mutants_of(source: str, file: str = "<src>") -> list[Mutant]:
             )
         )
     return out
+
+
+def _axis_index_constants(tree: ast.AST) -> set[int]:
+    """ids of integer constants given as ``axis=`` or used as an index of ``.shape``."""
+    found: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.keyword) and node.arg == "axis":
+            found.add(id(node.value))
+        elif (
+            isinstance(node, ast.Subscript)
+            and isinstance(node.value, ast.Attribute)
+            and node.value.attr == "shape"
+        ):
+            found.add(id(node.slice))
+    return found
 
 
 def _is_number(value: object) -> TypeGuard[int | float]:

@@ -48,6 +48,11 @@ def mutated(mutants: ModuleType, source: str, operator: str) -> set[str]:
         ("y = 3\n", "negate", {"y = -3\n"}),
         ("y = 0\n", "negate", set()),
         ("y = -2.5\n", "negate", {"y = 2.5\n"}),
+        # A negative axis or shape index names the same axis of an array of known rank.
+        ("y = a.sum(axis=1)\n", "negate", set()),
+        ("y = a.shape[1]\n", "negate", set()),
+        ("y = a.sum(axis=1)\n", "constant", {"y = a.sum(axis=0)\n"}),
+        ("y = a[1]\n", "negate", {"y = a[-1]\n"}),
         ("y = 0\n", "constant", {"y = 1\n"}),
         ("y = 1.0\n", "constant", {"y = 0.0\n"}),
         ("y = 2.5\n", "constant", {"y = 5.0\n"}),
