@@ -172,8 +172,29 @@ def test_the_key_follows_every_source_byte_not_sizes_or_times(tmp_path: Path) ->
     assert _cache.source_key(package) != key
     _edit_keeping_size_and_mtime(model, MODEL_EDIT, MODEL_TERM)
     assert _cache.source_key(package) == key
-    (package / "dynamics" / "extra.py").write_text("")  # a new module counts too
-    assert _cache.source_key(package) != key
+    # A new module counts once compiled code imports it, even inside a function.
+    (package / "dynamics" / "extra.py").write_text("SCALE = 1.0\n")
+    assert _cache.source_key(package) == key
+    with model.open("a") as f:
+        f.write(
+            "\n\ndef _late():\n    from formflight.dynamics.extra import SCALE\n\n    return SCALE\n"
+        )
+    edited = _cache.source_key(package)
+    assert edited != key
+    (package / "dynamics" / "extra.py").write_text("SCALE = 2.0\n")
+    assert _cache.source_key(package) != edited
+
+
+def test_the_key_ignores_what_no_compiled_code_reaches(tmp_path: Path) -> None:
+    package = _copy_package(tmp_path) / "formflight"
+    sources = {p.relative_to(package).as_posix() for p in _cache.compiled_sources(package)}
+    # The loop and what it inlines are in; the command line and the plots are not.
+    assert {"simulation/kernel.py", "dynamics/model.py", "control/lqr.py", "_jit.py"} <= sources
+    assert not any(s.startswith(("cli/", "viz/")) for s in sources)
+    key = _cache.source_key(package)
+    with (package / "cli" / "app.py").open("a") as f:
+        f.write("\n# an edit to the command line\n")
+    assert _cache.source_key(package) == key
 
 
 def test_the_folder_is_keyed_inside_a_users_numba_cache_dir_and_not_nested(

@@ -5,9 +5,10 @@ the compiled loop inlines functions and reads constants from other modules
 (``dynamics.model``, ``dynamics.mixer``, ``control.lqr``, ``_jit`` ...). An
 edit to one of those, or a ``git pull`` into an editable install, would
 leave the old machine code in use. So formflight's cache lives in a folder
-named by a hash of every ``.py`` file of the package, the package's place
-and the Python, numba and numpy versions: any change picks a new, empty
-folder and everything compiles afresh.
+named by a hash of every source the compiled code can depend on (each
+module that imports numba and, transitively, every formflight module those
+import), the package's place and the Python, numba and numpy versions: any
+change to those picks a new, empty folder and everything compiles afresh.
 
 The folder is ``formflight-<key>`` inside the user's ``NUMBA_CACHE_DIR``
 when one is set, else inside the package's ``__pycache__``, else (a package
@@ -43,12 +44,70 @@ def _version(dist: str) -> str:
         return "none"
 
 
-def source_key(package_dir: Path = PACKAGE_DIR) -> str:
-    """16 hex digits of SHA-256 over the package's ``.py`` files, its path and versions.
+# A module with compiled code imports numba at its top; what it reads at
+# compile time are the formflight modules it (and they) import.
+_USES_NUMBA = re.compile(r"^(?:import numba|from numba)\b", re.MULTILINE)
+_IMPORTS = re.compile(
+    r"^[ \t]*(?:from[ \t]+(formflight(?:\.\w+)*)[ \t]+import[ \t]+([\w, \t()]+)"
+    r"|import[ \t]+(formflight(?:\.\w+)*))",
+    re.MULTILINE,
+)
 
-    The files go in sorted by their path relative to ``package_dir``, each
-    as its path and its bytes, so a renamed, added or removed file changes
-    the key as an edit does.
+
+def _module_file(package_dir: Path, module: str) -> Path | None:
+    """The file of ``formflight.a.b`` under ``package_dir``, if there is one."""
+    parts = module.split(".")[1:]
+    base = package_dir.joinpath(*parts)
+    for candidate in (base.with_suffix(".py"), base / "__init__.py"):
+        if parts and candidate.is_file():
+            return candidate
+    return None
+
+
+def compiled_sources(package_dir: Path = PACKAGE_DIR) -> list[Path]:
+    """The sources compiled code can depend on, sorted: every module that imports
+    numba, and every formflight module those import, transitively.
+
+    Imports are read as text, at any indentation (inside functions too), so
+    the set is never smaller than what the compiled code reads. Each parent
+    package's ``__init__`` counts too, since importing a module runs it.
+    """
+    files: list[Path] = []
+    for folder, dirs, names in os.walk(package_dir):
+        # The caches themselves live in __pycache__ (and hold no sources).
+        dirs[:] = [d for d in dirs if d != "__pycache__" and not d.startswith(".")]
+        files.extend(Path(folder, n) for n in names if n.endswith(".py"))
+    texts = {path: path.read_text(encoding="utf-8") for path in files}
+    todo = [path for path, text in texts.items() if _USES_NUMBA.search(text)]
+    seen = set(todo)
+    while todo:
+        path = todo.pop()
+        found: list[Path | None] = []
+        rel = path.relative_to(package_dir).parts
+        for depth in range(1, len(rel)):  # parent packages' __init__
+            found.append(package_dir.joinpath(*rel[:depth], "__init__.py"))
+        for match in _IMPORTS.finditer(texts.get(path, "")):
+            module, names, plain = match.groups()
+            module = module or plain
+            found.append(_module_file(package_dir, module))
+            # from formflight.a import b: b may be a module of its own.
+            for name in (names or "").replace("(", " ").replace(")", " ").split(","):
+                if name.strip():
+                    found.append(_module_file(package_dir, f"{module}.{name.split()[0]}"))
+        for dep in found:
+            if dep is not None and dep.is_file() and dep not in seen:
+                seen.add(dep)
+                todo.append(dep)
+    return sorted(seen)
+
+
+def source_key(package_dir: Path = PACKAGE_DIR) -> str:
+    """16 hex digits of SHA-256 over the compiled code's sources, the package's path and versions.
+
+    The files are ``compiled_sources``, in sorted order, each as its path
+    relative to ``package_dir`` and its bytes, so an edit to any of them, or
+    a module they start to import, changes the key; an edit to a module no
+    compiled code reaches (the command line, plots) keeps the cache.
     """
     h = hashlib.sha256()
     for part in (
@@ -59,15 +118,9 @@ def source_key(package_dir: Path = PACKAGE_DIR) -> str:
     ):
         h.update(part.encode())
         h.update(b"\0")
-    files: list[str] = []
-    for folder, dirs, names in os.walk(package_dir):
-        # The caches themselves live in __pycache__ (and hold no sources).
-        dirs[:] = [d for d in dirs if d != "__pycache__" and not d.startswith(".")]
-        files.extend(os.path.join(folder, n) for n in names if n.endswith(".py"))
-    for path in sorted(files):
-        with open(path, "rb") as f:
-            data = f.read()
-        h.update(os.path.relpath(path, package_dir).replace(os.sep, "/").encode())
+    for path in compiled_sources(package_dir):
+        data = path.read_bytes()
+        h.update(path.relative_to(package_dir).as_posix().encode())
         h.update(b"\0%d\0" % len(data))
         h.update(data)
     return h.hexdigest()[:16]
