@@ -176,9 +176,7 @@ def test_the_key_follows_every_source_byte_not_sizes_or_times(tmp_path: Path) ->
     (package / "dynamics" / "extra.py").write_text("SCALE = 1.0\n")
     assert _cache.source_key(package) == key
     with model.open("a") as f:
-        f.write(
-            "\n\ndef _late():\n    from formflight.dynamics.extra import SCALE\n\n    return SCALE\n"
-        )
+        f.write("\n\ndef _late():\n    from formflight.dynamics.extra import SCALE\n")
     edited = _cache.source_key(package)
     assert edited != key
     (package / "dynamics" / "extra.py").write_text("SCALE = 2.0\n")

@@ -87,11 +87,11 @@ def compiled_sources(package_dir: Path = PACKAGE_DIR) -> list[Path]:
         for depth in range(1, len(rel)):  # parent packages' __init__
             found.append(package_dir.joinpath(*rel[:depth], "__init__.py"))
         for match in _IMPORTS.finditer(texts.get(path, "")):
-            module, names, plain = match.groups()
-            module = module or plain
+            module: str = match.group(1) or match.group(3)
+            imported: str = match.group(2) or ""
             found.append(_module_file(package_dir, module))
             # from formflight.a import b: b may be a module of its own.
-            for name in (names or "").replace("(", " ").replace(")", " ").split(","):
+            for name in imported.replace("(", " ").replace(")", " ").split(","):
                 if name.strip():
                     found.append(_module_file(package_dir, f"{module}.{name.split()[0]}"))
         for dep in found:

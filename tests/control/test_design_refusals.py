@@ -161,10 +161,8 @@ def _one_line(exc: BaseException) -> str:
 UNSOLVABLE = {
     "r0-1e20": ("discrete", {"r": (0, 1e20)}, ["r[0] = 1e+20"]),
     "r3-1e300": ("discrete", {"r": (3, 1e300)}, ["r[3] = 1e+300"]),
-    "vx-1e20": ("discrete", {"q_state": (0, 1e20)}, ["q_state[0] = 1e+20"]),
     "yaw-zero": ("discrete", {"q_state": (8, 0.0)}, ["zero weights: q_state[8]"]),
     "integral-zero": ("discrete", {"q_integral": (-1, 0.0)}, ["q_integral[0], q_integral[1]"]),
-    "yaw-denormal": ("discrete", {"q_state": (8, 5e-324)}, ["over 1e308 times q_state[8]"]),
     "x-1e300": ("discrete", {"q_state": (9, 1e300)}, ["q_state[9] = 1e+300"]),
     "continuous-r0-1e20": ("continuous", {"r": (0, 1e20)}, ["r[0] = 1e+20"]),
     "continuous-r0-1e-300": ("continuous", {"r": (0, 1e-300)}, ["r[0] = 1e-300"]),
@@ -187,11 +185,41 @@ def test_weights_without_a_riccati_solution_are_refused_naming_the_key(case: str
         run(sc)
 
 
+# 1b. Weights on the edge of solvability: the Riccati solver either fails or
+#     returns a loop with a mode within 1e-8 of |z| = 1, depending on the last
+#     bits of the CPU's BLAS (an AMD EPYC and an Intel machine, both with
+#     OpenBLAS 0.3.31, disagree on each of these). Either way the design is
+#     refused, with the key and the advice on the weights' spread.
+
+BORDERLINE = {
+    "vx-1e20": ("discrete", {"q_state": (0, 1e20)}, ["q_state[0] = 1e+20"]),
+    "theta-1e20": ("discrete", {"q_state": (6, 1e20)}, ["q_state[6] = 1e+20"]),
+    "yaw-denormal": ("discrete", {"q_state": (8, 5e-324)}, ["over 1e308 times q_state[8]"]),
+}
+REFUSAL_REASONS = (
+    "s.toml: controller.lqr: the Riccati equation has no stabilising",
+    "s.toml: controller.lqr: the closed loop sampled at 0.005 s is not stable",
+)
+
+
+@pytest.mark.parametrize("case", BORDERLINE, ids=list(BORDERLINE))
+def test_weights_on_the_edge_of_solvability_are_refused_for_one_of_the_two_reasons(
+    case: str,
+) -> None:
+    design, entries, words = BORDERLINE[case]
+    sc = _scenario(_lqr_table(design, **entries))
+    with pytest.raises(ControllerDesignError) as err:
+        check_controller(sc)
+    text = _one_line(err.value)
+    assert text.startswith(REFUSAL_REASONS)
+    for w in [*words, "keep the weights within about 1e+12 of each other"]:
+        assert w in text
+
+
 # 2. Weights whose design solves but whose loop at the controller period does
 #    not decay: python-control's gains for the same weights give the same verdict.
 
 UNSTABLE = {
-    "theta-1e20": ("discrete", {"q_state": (6, 1e20)}, ["q_state[6] = 1e+20"]),
     "x-1e20": ("discrete", {"q_state": (9, 1e20)}, ["q_state[9] = 1e+20"]),
     "yaw-1e-20": ("discrete", {"q_state": (8, 1e-20)}, ["mostly psi", "q_state[8] = 1e-20"]),
     "integral-1e-20": ("discrete", {"q_integral": (-1, 1e-20)}, ["q_integral[", "= 1e-20"]),

@@ -55,8 +55,25 @@ def fingerprint(name: str, case: str, controller: str) -> dict[str, Any]:
     return {"hashes": hashes, "events": events, "metrics": metrics}
 
 
+def platform() -> str:
+    """The CPU model and the versions that fix the last bits of a run."""
+    import platform as _platform
+    from importlib.metadata import version
+
+    cpu = _platform.processor() or _platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            names = [ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")]
+        cpu = names[0] if names else cpu
+    except OSError:
+        pass
+    versions = ", ".join(f"{d} {version(d)}" for d in ("numpy", "numba", "scipy"))
+    return f"{cpu}; Python {sys.version.split()[0]}; {versions}"
+
+
 def record(path: Path = GOLDEN) -> None:
     golden = {key(*run): fingerprint(*run) for run in builtin_runs()}
+    golden["platform"] = platform()  # type: ignore[assignment]
     path.write_text(json.dumps(golden, indent=1, sort_keys=True) + "\n")
 
 
