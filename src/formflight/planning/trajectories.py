@@ -1,6 +1,7 @@
 """Straight-line transitions from an assignment, their separation, and a planner that flies them.
 
-Issue 6, item 3. Each drone flies the straight line from its start to its
+How the survivors of a reconfiguration (Publication V, docs/reconfiguration.md)
+reach their new slots. Each drone flies the straight line from its start to its
 assigned slot, :math:`p_i(t) = a_i + s(\\tau_i) (b_i - a_i)` with
 :math:`\\tau_i = (t - t_0) / T_i` clipped to [0, 1], under one of two time
 scalings :math:`s`:
