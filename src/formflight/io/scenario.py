@@ -10,9 +10,11 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from pydantic import ValidationError
@@ -36,12 +38,7 @@ from formflight.io.schema import (
     VehicleSpec,
     WindSpec,
 )
-
-_MESSAGES = {
-    "extra_forbidden": "unknown key",
-    "missing": "missing required key",
-    "finite_number": "must be a finite number, not NaN or infinity",
-}
+from formflight.io.validation import key_and_problem, plain_data
 
 
 @dataclass(frozen=True)
@@ -127,17 +124,42 @@ class Scenario:
         """Number of drones."""
         return len(self.drones)
 
+    @classmethod
+    def from_dict(
+        cls, data: Mapping[str, Any], case: str | None = None, source: str | None = None
+    ) -> Scenario:
+        """A scenario from the tables and values of a scenario file (``scenario_from_dict``)."""
+        return scenario_from_dict(data, case, source)
+
+    @classmethod
+    def from_spec(
+        cls,
+        spec: ScenarioSpec,
+        case: str | None = None,
+        source: str | None = None,
+        cases: Mapping[str, Mapping[str, Any]] | None = None,
+    ) -> Scenario:
+        """A scenario from ``io.schema`` spec objects (``scenario_from_spec``)."""
+        return scenario_from_spec(spec, case, source, cases)
+
     def replace(self, **changes: object) -> Scenario:
         """A copy with some fields changed (for example ``seed``), validated again.
 
-        The copy is written as scenario text and read back, so it passes the
-        same schema and cross-key rules as a file and raises the same one-line
+        The copy's tables (``to_dict``) are validated as a file's, so it passes
+        the same schema and cross-key rules and raises the same one-line
         ``ScenarioError``. Fields are the resolved values: ``model`` is the
         controller's model, and each drone's ``plant`` is its own.
         """
         new = dataclasses.replace(self, **changes)  # type: ignore[arg-type]
-        again = parse_scenario(new.to_toml(), self.source)
+        again = scenario_from_dict(new.to_dict(), source=self.source)
         return dataclasses.replace(again, case=new.case, cases=new.cases)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario as the plain tables and values of a file (``scenario_from_dict``
+        reads it back equal): every value explicit, one case (this one)."""
+        from formflight.io.scenario_writer import scenario_dict
+
+        return scenario_dict(self)
 
     def to_toml(self) -> str:
         """The scenario as scenario-file text that loads back equal (one case, no comments)."""
@@ -203,6 +225,129 @@ def parse_scenario(text: str, source: str = "<string>", case: str | None = None)
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"TOML syntax error: {exc}", source=source) from None
+    return _from_tables(raw, source, case)
+
+
+def scenario_from_dict(
+    data: Mapping[str, Any], case: str | None = None, source: str | None = None
+) -> Scenario:
+    """Validate a scenario given as a dict of the tables and values of a scenario file.
+
+    The same schema, cross-key rules and ``cases`` overlays as a file
+    (``parse_scenario``), and the same one-line errors, which name the key
+    path (``drones.list[3].parent: ...``) and, if given, ``source``. Tuples
+    and numpy arrays stand for TOML arrays, numpy scalars for its numbers,
+    and spec objects (``io.schema``) for the tables they hold.
+
+    Parameters
+    ----------
+    data : mapping
+        ``{"schema_version": 1, "name": ..., "duration": ..., "drones": {"list":
+        [...]}, ...}``, optionally with ``"cases": {NAME: overlay}``; not changed.
+    case : str, optional
+        The case returned (default ``"nominal"``, ``data`` without overlays).
+    source : str, optional
+        What error messages start with (none by default).
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        One line, ``KEY.PATH: problem``.
+
+    Examples
+    --------
+    >>> sc = scenario_from_dict({
+    ...     "schema_version": 1, "name": "hover", "duration": 2.0,
+    ...     "drones": {"list": [{"id": "a", "initial_position": (0.0, 0.0, 5.0)}]},
+    ... })
+    >>> sc.n_drones, sc.drones[0].initial_position.tolist()
+    (1, [0.0, 0.0, 5.0])
+    >>> scenario_from_dict({  # doctest: +ELLIPSIS
+    ...     "schema_version": 1, "name": "x", "duration": 2.0,
+    ...     "drones": {"list": [{"initial_position": [0.0, 0.0]}]},
+    ... })
+    Traceback (most recent call last):
+    ...
+    formflight.errors.ScenarioError: drones.list[0].initial_position: List should have ...
+    """
+    source = source or ""
+    if not isinstance(data, Mapping):
+        raise ScenarioError(
+            f"a scenario is a dict of tables and values, not {type(data).__name__}",
+            source=source,
+        )
+    return _from_tables(plain_data(data), source, case)
+
+
+def scenario_from_spec(
+    spec: ScenarioSpec,
+    case: str | None = None,
+    source: str | None = None,
+    cases: Mapping[str, Mapping[str, Any]] | None = None,
+) -> Scenario:
+    """Validate a scenario built from spec objects (``io.schema.ScenarioSpec`` and its tables).
+
+    The spec is checked again as a dict (``scenario_from_dict``), so a copy
+    made with pydantic's unchecked ``model_copy(update=...)`` is held to the
+    schema too, then resolved and checked like a file.
+
+    Parameters
+    ----------
+    spec : ScenarioSpec
+    case : str, optional
+        The case returned, one of ``cases`` (default ``"nominal"``, ``spec`` itself).
+    source : str, optional
+        What error messages start with (none by default).
+    cases : mapping, optional
+        ``{NAME: overlay}``, each overlay a dict (or spec objects) laid over the
+        spec as a file's ``[cases.NAME]`` table is.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        One line, ``KEY.PATH: problem``.
+
+    Examples
+    --------
+    >>> from formflight.io.schema import DroneSpec, DronesSpec, WaypointSpec
+    >>> spec = ScenarioSpec(
+    ...     schema_version=1, name="step", duration=3.0,
+    ...     drones=DronesSpec(list=[DroneSpec(
+    ...         id="a", initial_position=(0.0, 0.0, 5.0),
+    ...         waypoints=[WaypointSpec(time=1.0, position=(1.0, 1.0, 6.0))],
+    ...     )]),
+    ... )
+    >>> sc = scenario_from_spec(spec, case="slow", cases={"slow": {"duration": 6.0}})
+    >>> sc.case, sc.duration, sc.cases
+    ('slow', 6.0, ('nominal', 'slow'))
+    """
+    if not isinstance(spec, ScenarioSpec):
+        raise ScenarioError(
+            f"expected a ScenarioSpec, not {type(spec).__name__}", source=source or ""
+        )
+    data = plain_data(spec)
+    if cases is not None:
+        data["cases"] = plain_data(cases, key="cases")
+    return scenario_from_dict(data, case, source)
+
+
+def _where(source: str, case: str) -> str:
+    """Where an error in ``case`` is: ``FILE``, or ``FILE: cases.NAME`` for an overlay."""
+    if case == NOMINAL:
+        return source
+    return f"{source}: cases.{case}" if source else f"cases.{case}"
+
+
+def _from_tables(raw: dict[str, Any], source: str, case: str | None) -> Scenario:
+    """The scenario of a file's plain tables (its ``cases`` included); ``raw`` is changed."""
     overlays = raw.pop("cases", {})
     if not isinstance(overlays, dict) or not all(isinstance(v, dict) for v in overlays.values()):
         raise ScenarioError("must be tables, [cases.NAME]", source=source, key="cases")
@@ -222,15 +367,14 @@ def parse_scenario(text: str, source: str = "<string>", case: str | None = None)
         try:
             specs[name] = ScenarioSpec.model_validate(merged)
         except ValidationError as exc:
-            where = source if name == NOMINAL else f"{source}: cases.{name}"
-            key, msg = _format_validation(exc)
-            raise ScenarioError(msg, source=where, key=key) from None
+            key, msg = key_and_problem(exc)
+            raise ScenarioError(msg, source=_where(source, name), key=key) from None
     # Here, not at the top: the controllers import the scenario's types.
     from formflight.control.select import check_controller
 
     scenarios = {}
     for name, spec in specs.items():
-        where = source if name == NOMINAL else f"{source}: cases.{name}"
+        where = _where(source, name)
         try:
             scenarios[name] = _resolve(spec, source)
         except ScenarioError as exc:
@@ -245,34 +389,18 @@ def _overlay(base: dict, top: dict, path: str = "") -> dict:
     """``base`` with ``top`` laid over it (see ``parse_scenario``)."""
     out = dict(base)
     for key, value in top.items():
-        if path == "" and key == "events":
+        if (
+            path == ""
+            and key == "events"
+            and isinstance(value, list)
+            and isinstance(base.get(key, []), list)
+        ):
             out[key] = [*base.get(key, []), *value]
         elif isinstance(value, dict) and isinstance(base.get(key), dict):
             out[key] = _overlay(base[key], value, f"{path}.{key}")
         else:
             out[key] = value
     return out
-
-
-def _format_validation(exc: ValidationError) -> tuple[str, str]:
-    """The key path and the problem of pydantic's first error."""
-    err = exc.errors()[0]
-    parts: list[str] = []
-    loc = list(err["loc"])
-    for i, part in enumerate(loc):
-        if isinstance(part, int):
-            parts.append(f"[{part}]")
-        elif i >= 2 and loc[i - 2] == "events" and part in ("rotor_failure", "wind"):
-            continue  # pydantic's discriminator tag, not a key of the file
-        else:
-            parts.append(("." if parts else "") + str(part))
-    key = "".join(parts) or "(top level)"
-    msg = _MESSAGES.get(err["type"], err["msg"])
-    if err["type"] not in ("extra_forbidden", "missing") and "input" in err:
-        msg += f" (got {err['input']!r})"
-    more = len(exc.errors()) - 1
-    tail = f" (and {more} more problem{'s' if more > 1 else ''})" if more else ""
-    return key, msg + tail
 
 
 def _plant(base: QuadParams, *layers: VehicleSpec | None) -> QuadParams:

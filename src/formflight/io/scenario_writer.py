@@ -72,7 +72,8 @@ def scenario_dict(sc: Scenario) -> dict[str, Any]:
 
 def to_toml(sc: Scenario) -> str:
     """The scenario as scenario-file text (``parse_scenario`` reads it back equal)."""
-    head = f"# Scenario {sc.name!r} ({sc.case} case), written by formflight from {sc.source}.\n"
+    origin = f"from {sc.source}" if sc.source else "from Python"
+    head = f"# Scenario {sc.name!r} ({sc.case} case), written by formflight {origin}.\n"
     return head + tomli_w.dumps(scenario_dict(sc))
 
 

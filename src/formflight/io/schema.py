@@ -8,9 +8,12 @@ number).
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from formflight.errors import ScenarioError
+from formflight.io.validation import key_and_problem, plain_data
 
 SCHEMA_VERSION = 1
 
@@ -28,6 +31,21 @@ Force = Annotated[list[float], Field(min_length=3, max_length=3)]
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
+
+    def __init__(self, **data: Any) -> None:
+        # Built in Python (``DroneSpec(offset=(1.0, 0.0, 0.0))``): tuples and numpy values
+        # stand for TOML's arrays and numbers, and a bad value is the one-line error a
+        # file gives, its key path starting at this class.
+        try:
+            super().__init__(**plain_data(data, keep_models=True))
+        except ValidationError as exc:
+            key, problem = key_and_problem(exc, prefix=type(self).__name__)
+            raise ScenarioError(problem, key=key) from None
+
+    # Validating a file or a dict must not come through here (it would wrap a nested
+    # table's error in its parent's): pydantic calls an ``__init__`` so marked only when
+    # the model is built in Python, as it does its own.
+    __init__.__pydantic_base_init__ = True  # type: ignore[attr-defined]
 
 
 class SimulationSpec(_Strict):
