@@ -92,3 +92,17 @@ def test_bad_arguments() -> None:
         shapes.grid(0, SPACING)
     with pytest.raises(FormflightError, match="spacing"):
         shapes.ring(5, 0.0)
+
+
+@pytest.mark.parametrize("count", [2, 3, 7, 50, 199, 500, 2000])
+def test_shell_least_distance_is_pdists_bit_for_bit(count: int) -> None:
+    # The KD-tree search must give the radius the full distance matrix gave, to the bit,
+    # so the reconfiguration benchmark's shells stay the same.
+    k = np.arange(count) + 0.5
+    z = 1.0 - 2.0 * k / count
+    r = np.sqrt(1.0 - z**2)
+    angle = math.pi * (3.0 - math.sqrt(5.0)) * k
+    unit = np.column_stack([r * np.cos(angle), r * np.sin(angle), z])
+    assert shapes._least_distance(unit) == pdist(unit).min()
+    before = unit * (SPACING / pdist(unit).min())
+    assert np.array_equal(shapes.shell(count, SPACING), before - before.mean(axis=0))

@@ -2,12 +2,18 @@
 
 Publication V reconfigures six leaderless swarms after several drones fail;
 the new formation is the same shape with fewer nodes. Neither the thesis nor
-what is known of the publication gives the shapes, so these six families and
+what is known of the publication gives the shapes, so these families and
 their rules are ours (``docs/reconfiguration.md``). Every generator takes the
 number of nodes ``count`` and the neighbour ``spacing`` [m] and returns slots
 ``(count, 3)`` centred on the origin (mean zero); :func:`formation` moves them
 to a centre.
 
+``line``
+    A row abreast along the world y axis, ``spacing`` apart.
+``v``
+    A wedge: the apex node first, then nodes alternately on the left and the
+    right arm, each arm trailing back (towards -x) at 45 degrees from the x
+    axis, ``spacing`` apart along the arm.
 ``grid``
     Square lattice in the horizontal plane, ``ceil(sqrt(count))`` columns,
     filled row by row (the last row may be partial).
@@ -32,6 +38,7 @@ import math
 from collections.abc import Callable
 
 import numpy as np
+from scipy.spatial import cKDTree
 from scipy.spatial.distance import pdist
 
 from formflight.errors import FormflightError
@@ -49,6 +56,28 @@ def _check(count: int, spacing: float) -> None:
         raise FormflightError(f"a formation needs at least one node, got {count}")
     if not spacing > 0:
         raise FormflightError(f"spacing must be positive, got {spacing}")
+
+
+def line(count: int, spacing: float) -> np.ndarray:
+    """A row along the y axis, ``spacing`` apart; ``(count, 3)`` [m], mean zero."""
+    _check(count, spacing)
+    k = np.arange(count)
+    return _centred(np.column_stack([np.zeros(count), k * spacing, np.zeros(count)]))
+
+
+# Half-angle of the wedge's arms from its axis (ours).
+V_HALF_ANGLE = math.pi / 4
+
+
+def v(count: int, spacing: float) -> np.ndarray:
+    """A wedge, apex first, arms trailing towards -x; ``(count, 3)`` [m], mean zero."""
+    _check(count, spacing)
+    k = np.arange(count)
+    along = (k + 1) // 2  # how far back on its arm: apex 0, then 1, 1, 2, 2, ...
+    side = np.where(k % 2 == 1, 1.0, -1.0)  # odd nodes on the left (+y) arm
+    x = -along * spacing * math.cos(V_HALF_ANGLE)
+    y = side * along * spacing * math.sin(V_HALF_ANGLE)
+    return _centred(np.column_stack([x, y, np.zeros(count)]))
 
 
 def grid(count: int, spacing: float) -> np.ndarray:
@@ -101,10 +130,24 @@ def shell(count: int, spacing: float) -> np.ndarray:
     angle = math.pi * (3.0 - math.sqrt(5.0)) * k
     unit = np.column_stack([r * np.cos(angle), r * np.sin(angle), z])
     # The radius that makes the closest pair exactly `spacing` apart.
-    return _centred(unit * (spacing / pdist(unit).min()))
+    return _centred(unit * (spacing / _least_distance(unit)))
+
+
+def _least_distance(points: np.ndarray) -> float:
+    """The least pairwise distance, equal to ``pdist(points).min()`` bit for bit.
+
+    A KD-tree finds the near pairs, so 10,000 points need no 50-million-entry
+    distance matrix; ``pdist`` then measures those candidates as it would have.
+    """
+    tree = cKDTree(points)
+    near = tree.query(points, k=2)[0][:, 1].min()
+    pairs = tree.query_pairs(near * (1.0 + 1e-9), output_type="ndarray")
+    return float(min(pdist(points[pair]).min() for pair in pairs))
 
 
 SHAPES: dict[str, Shape] = {
+    "line": line,
+    "v": v,
     "grid": grid,
     "ring": ring,
     "hex": hex_lattice,
