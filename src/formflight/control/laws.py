@@ -1,12 +1,23 @@
-"""Dispatch from a controller's kind code to its compiled law, and the array API."""
+"""Dispatch from a controller's kind code to its compiled law, and the array API.
+
+The built-in laws are dispatched on their kind code inside the cached
+compiled functions. A registered law (``control.registry``) takes the place
+of the dispatch in an uncached copy of the functions that call it
+(``dispatch_to`` and ``_variant.rebuild``).
+"""
 
 from __future__ import annotations
+
+import functools
+from typing import Any
 
 import numba as nb
 import numpy as np
 
+from formflight import _variant
 from formflight.control.base import LQR, SMC, ControllerDesign
 from formflight.control.lqr import lqr_row
+from formflight.control.registry import law_of_kind
 from formflight.control.smc import smc_row
 from formflight.dynamics import layout as L
 from formflight.errors import InvalidArgumentError
@@ -23,10 +34,30 @@ def control_row(kind, gains, x, sp, mem, saturated, dt, u):
         u[:] = np.nan
 
 
+@functools.cache
+def dispatch_to(law: Any) -> Any:
+    """A stand-in for ``control_row`` that runs the compiled ``law`` whatever the kind.
+
+    Cached per law, so every copy of the loop compiled for one law calls one function.
+    """
+
+    @nb.njit(inline="always")
+    def control_row(kind, gains, x, sp, mem, saturated, dt, u):
+        law(gains, x, sp, mem, saturated, dt, u)
+
+    return control_row
+
+
 @nb.njit(cache=True)
 def _apply_all(kind, gains, x, sp, mem, saturated, dt, u):
     for i in range(x.shape[0]):
         control_row(kind, gains, x[i], sp[i], mem[i], saturated[i], dt, u[i])
+
+
+@functools.cache
+def _apply_all_for(law: Any) -> Any:
+    """``_apply_all`` compiled with the registered ``law`` in place of the dispatch."""
+    return _variant.rebuild(globals(), {"control_row": dispatch_to(law)})["_apply_all"]
 
 
 def apply(
@@ -42,6 +73,7 @@ def apply(
     Parameters
     ----------
     design : ControllerDesign
+        A built-in or registered law's design.
     state : ndarray (N, 12)
         Measured state, eq. (7).
     setpoint : ndarray (N, 4)
@@ -84,5 +116,6 @@ def apply(
     if sat.shape != (n,):
         raise InvalidArgumentError(f"saturated must have shape {(n,)}, got {sat.shape}")
     u = np.empty((n, L.N_INPUT))
-    _apply_all(design.kind, design.packed(), x, sp, mem, sat, dt, u)
+    loop = _apply_all if design.kind in (LQR, SMC) else _apply_all_for(law_of_kind(design.kind))
+    loop(design.kind, design.packed(), x, sp, mem, sat, dt, u)
     return u, mem
