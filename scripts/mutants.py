@@ -85,7 +85,11 @@ PACKAGES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
         ),
     ),
     "assignment": (
-        ("formflight/planning/reconfigure.py",),
+        (
+            "formflight/planning/assignment.py",
+            "formflight/planning/tps.py",
+            "formflight/planning/_sets.py",
+        ),
         (
             "tests/planning/test_reconfigure.py",
             "tests/planning/test_bottleneck_scale.py",

@@ -63,7 +63,7 @@ def compiled() -> None:
 
     from formflight import run
     from formflight.io.scenario import load_scenario
-    from formflight.planning.reconfigure import assign
+    from formflight.planning.assignment import assign
 
     linear = load_scenario("moving-platform-landing")  # the linear plant
     run(linear.replace(duration=1.0, landing=None, failure_detection=None))

@@ -39,7 +39,7 @@ import json, os
 import numpy as np
 import formflight
 from formflight.control import apply, laws
-from formflight.control.select import design_controller
+from formflight.io.controller import design_controller
 from formflight.dynamics import layout as L
 
 s = formflight.load_scenario("step-response")

@@ -12,25 +12,20 @@ The short tour::
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from formflight._cache import use_keyed_cache as _use_keyed_cache
+from formflight._version import __version__
 
 # First of all: numba fixes a compiled function's cache folder when it decorates
 # it, and that folder must be keyed by the sources it inlines (see _cache).
 _use_keyed_cache()
 
-try:
-    __version__ = version("formflight")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0+unknown"
-
 if TYPE_CHECKING:
     from formflight.io.scenario import Scenario
     from formflight.metrics.summary import Metrics
-    from formflight.simulation.result import SimResult
+    from formflight.result import SimResult
 
 __all__ = ["__version__", "load", "load_scenario", "run", "save", "summarize"]
 

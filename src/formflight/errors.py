@@ -66,10 +66,10 @@ class ControllerDesignError(FormflightError, ValueError):
     """A controller cannot be designed from its settings, or its design would not be stable.
 
     The message names the setting at fault (``r[0]``, ``lead_pole``) and why,
-    on one line; ``control.select`` adds the file and the table
+    on one line; ``io.controller`` adds the file and the table
     (``FILE: controller.lqr: ...``).
     """
 
 
 class AssignmentError(FormflightError, ValueError):
-    """Invalid input to an assignment or TPS function (``planning.reconfigure``)."""
+    """Invalid input to an assignment or TPS function (``planning.assignment``, ``.tps``)."""

@@ -8,7 +8,7 @@ import pytest
 from typer.testing import CliRunner
 
 from formflight.cli.main import app
-from formflight.simulation import reconfigure_bench as rb
+from formflight.studies import reconfigure_bench as rb
 from tests.cli.test_cli import ff
 from tests.simulation.test_reconfigure_bench import FIELDS, SMALL
 

@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from formflight.planning.reconfigure import assign, assignment_costs
-from formflight.planning.scale_bench import instance
+from formflight.planning.assignment import assign, assignment_costs
+from formflight.studies.scale_bench import instance
 from tests.cli.test_cli import _bad, ff
 
 FIELDS = {

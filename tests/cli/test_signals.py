@@ -357,7 +357,7 @@ def _job(seconds: float) -> float:
 
 
 def test_a_failing_job_ends_the_other_workers_at_once() -> None:
-    from formflight.simulation.compare import WORKER_GRACE_S, map_runs
+    from formflight.studies.pool import WORKER_GRACE_S, map_runs
 
     assert map_runs(_job, [(0.0,), (0.01,)], processes=2) == [0.0, 0.01]
     start = time.monotonic()

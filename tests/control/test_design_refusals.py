@@ -25,12 +25,12 @@ from formflight.control.lqr import (
     check_closed_loop,
     design_lqr_integral,
 )
-from formflight.control.select import check_controller, design_controller
 from formflight.control.smc import attitude_reference, design_smc_pd
 from formflight.dynamics import layout as L
 from formflight.dynamics.linear import linearize, position_output
 from formflight.dynamics.params import QuadParams
 from formflight.errors import ControllerDesignError, FormflightError
+from formflight.io.controller import check_controller, design_controller
 from formflight.io.scenario import parse_scenario
 from formflight.io.schema import ControllerSpec, LQRSpec
 from formflight.simulation import run

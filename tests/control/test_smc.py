@@ -17,7 +17,6 @@ import pytest
 import scipy.signal as sig
 
 from formflight.control.laws import apply
-from formflight.control.select import design_controller
 from formflight.control.smc import (
     SMCPDGains,
     attitude_reference,
@@ -30,9 +29,10 @@ from formflight.dynamics import layout as L
 from formflight.dynamics.model import state_derivative
 from formflight.dynamics.params import QuadParams
 from formflight.errors import ScenarioError
+from formflight.io.controller import design_controller
 from formflight.io.scenario import parse_scenario
 from formflight.metrics.step import step_metrics
-from formflight.simulation import kernel as K
+from formflight.result import FLYING
 from formflight.simulation import run
 from tests.cli.test_cli import ff
 from tests.conftest import scenario_text
@@ -227,7 +227,7 @@ def test_hover_is_held_to_the_millimetre() -> None:
         assert res.controller == "smc"
         dev = np.abs(res.positions[:, 0] - [0.0, 0.0, 5.0])
         assert dev.max() < tol, (extra, dev.max())
-        assert np.all(res.status == K.FLYING)
+        assert np.all(res.status == FLYING)
 
 
 @pytest.mark.parametrize("lead", ["true", "false"])
@@ -235,7 +235,7 @@ def test_one_metre_step_is_tracked_without_oscillation(lead: str) -> None:
     extra = SMC + f"[controller.smc]\nlead = {lead}\n"
     res = run(parse_scenario(scenario_text(_one_drone((1.0, 0.0, 5.0)), 8.0, extra=extra)))
     m = step_metrics(res.time, res.positions[:, 0], res.position_setpoints[:, 0])
-    assert np.all(res.status == K.FLYING)
+    assert np.all(res.status == FLYING)
     assert np.linalg.norm(res.positions[-1, 0] - [1.0, 0.0, 5.0]) < 1e-3
     assert m.settling_time_s < 3.0
     assert m.overshoot_pct < 2.0
@@ -248,7 +248,7 @@ def test_diagonal_step_and_heavier_plant_are_tracked(step_drone: str) -> None:
     # small altitude offset remains (docs/control.md), but no crash.
     drone = step_drone + "plant = { mass = 0.96 }\n"
     res = run(parse_scenario(scenario_text(drone, 8.0, extra=SMC)))
-    assert np.all(res.status == K.FLYING)
+    assert np.all(res.status == FLYING)
     err = res.positions[-1, 0] - [1.0, -1.0, 5.5]
     assert np.linalg.norm(err[:2]) < 1e-3
     assert -0.05 < err[2] < 0.0

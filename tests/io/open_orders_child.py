@@ -30,7 +30,7 @@ import numpy as np
 import xarray as xr
 
 import formflight
-from formflight.simulation.result import SimResult
+from formflight.result import SimResult
 
 ARRAYS = ("time", "states", "setpoints", "inputs", "rotor_thrusts")
 

@@ -20,6 +20,7 @@ from formflight.io.scenario import (
     builtin_names,
     load_scenario,
     parse_scenario,
+    scenario_of,
 )
 from formflight.io.schema import (
     ControllerSpec,
@@ -76,7 +77,7 @@ def test_the_changed_metrics_and_seed_reach_the_metrics_and_the_result() -> None
     )
     res = formflight.run(sc)
     assert formflight.summarize(res).swarm.collision_distance_m == 5.0
-    back = res.scenario()
+    back = scenario_of(res)
     assert back is not None and back.seed == 7 and back.metrics.collision_distance == 5.0
 
 
@@ -140,7 +141,7 @@ def test_every_replaced_field_is_seen_by_the_run_the_metrics_the_file_and_the_pl
     assert res.settling_band == 0.05 and res.step_time == 0.5
     # The saved file and the scenario read back from it.
     path = save(res, tmp_path / "r.nc")  # type: ignore[operator]
-    for carried in (res.scenario(), load(path).scenario()):
+    for carried in (scenario_of(res), scenario_of(load(path))):
         assert carried is not None
         assert scenario_differences(sc, carried) == []
     # The plots.

@@ -17,7 +17,7 @@ from formflight.dynamics import layout as L
 from formflight.dynamics.params import QuadParams
 from formflight.io.scenario import load_scenario
 from formflight.metrics.failure import failure_metrics
-from formflight.simulation.result import Event, SimResult
+from formflight.result import Event, SimResult
 
 DT = 0.01  # log period [s]
 N_SAMPLES = 1001  # 0 to 10 s

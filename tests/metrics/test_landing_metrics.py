@@ -9,8 +9,7 @@ import pytest
 
 from formflight.dynamics.params import QuadParams
 from formflight.metrics.landing import landing_errors, landing_metrics
-from formflight.simulation import kernel as K
-from formflight.simulation.result import SimResult
+from formflight.result import CRASHED, LANDED, SimResult
 
 
 def _result(
@@ -58,7 +57,7 @@ WHERE = [[0.03, 0.0], [1.03, 0.04], [0.0, -1.0]]
 
 
 def test_touchdown_speed_is_the_magnitude_of_both_parts() -> None:
-    res = _result(NORMAL, HORIZONTAL, TIMES, WHERE, [True] * 3, [K.LANDED, K.CRASHED, K.LANDED])
+    res = _result(NORMAL, HORIZONTAL, TIMES, WHERE, [True] * 3, [LANDED, CRASHED, LANDED])
     m = landing_metrics(res, PADS)
     assert m.max_touchdown_speed_mps == pytest.approx(0.5)
     # (0.5 + 0.13 + 0.1) / 3; the normal parts alone would give 0.1433.
@@ -75,7 +74,7 @@ def test_touchdown_speed_is_the_magnitude_of_both_parts() -> None:
 
 def test_the_mean_speed_weighs_the_horizontal_part_even_when_it_dominates() -> None:
     # Pure sideways contacts: the normal parts are zero, the speed is all horizontal.
-    res = _result([0.0, 0.0], [0.2, 0.6], [1.0, 2.0], [[0, 0], [1, 0]], [True] * 2, [K.LANDED] * 2)
+    res = _result([0.0, 0.0], [0.2, 0.6], [1.0, 2.0], [[0, 0], [1, 0]], [True] * 2, [LANDED] * 2)
     m = landing_metrics(res, PADS[:2])
     assert m.mean_touchdown_speed_mps == pytest.approx(0.4)
     assert m.max_touchdown_speed_mps == pytest.approx(0.6)
@@ -84,7 +83,7 @@ def test_the_mean_speed_weighs_the_horizontal_part_even_when_it_dominates() -> N
 
 def test_a_drone_off_the_deck_has_no_landing_error_and_does_not_count_as_landed() -> None:
     on = [True, False, True]
-    res = _result(NORMAL, HORIZONTAL, TIMES, WHERE, on, [K.LANDED] * 3)
+    res = _result(NORMAL, HORIZONTAL, TIMES, WHERE, on, [LANDED] * 3)
     err = landing_errors(res, PADS)
     np.testing.assert_allclose(err[[0, 2]], [0.03, 0.0], atol=1e-15)
     assert math.isnan(err[1])

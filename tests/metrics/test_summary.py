@@ -12,8 +12,7 @@ import pytest
 from formflight.dynamics import layout as L
 from formflight.dynamics.params import QuadParams
 from formflight.metrics.summary import summarize
-from formflight.simulation import kernel
-from formflight.simulation.result import SimResult
+from formflight.result import DIVERGED, FLYING, LANDED, SimResult
 
 PLANT = QuadParams()
 HOVER_POWER = (
@@ -72,7 +71,7 @@ def _result() -> SimResult:
         rotor_thrusts=rotors,
         drone_ids=("a", "b", "c"),
         plant=(PLANT, PLANT, PLANT),
-        status=np.array([kernel.FLYING, kernel.LANDED, kernel.DIVERGED]),
+        status=np.array([FLYING, LANDED, DIVERGED]),
         touchdown_time=np.array([np.nan, 9.0, np.nan]),
         touchdown_speed=np.array([np.nan, 0.3, np.nan]),
         events=(),

@@ -13,7 +13,7 @@ import itertools
 import numpy as np
 import pytest
 
-from formflight.planning.reconfigure import assign, assignment_costs
+from formflight.planning.assignment import assign, assignment_costs
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])

@@ -20,7 +20,7 @@ from formflight.planning.landing import (
     descent_height,
     identify_response,
 )
-from formflight.simulation import kernel as K
+from formflight.result import LANDED
 from formflight.simulation import run
 from tests.conftest import scenario_text
 
@@ -122,7 +122,7 @@ def _one_drone(speed: float, heave: float) -> str:
 def test_a_single_drone_lands_softly_on_its_pad(speed: float, heave: float) -> None:
     sc = parse_scenario(_one_drone(speed, heave), "<test>")
     res = run(sc)
-    assert res.status[0] == K.LANDED and bool(res.on_deck[0])
+    assert res.status[0] == LANDED and bool(res.on_deck[0])
     assert res.touchdown_position is not None and res.touchdown_horizontal_speed is not None
     assert np.linalg.norm(res.touchdown_position[0]) < 0.05  # the pad is the deck's centre
     # The descent ends at the touchdown speed of the [landing] defaults,

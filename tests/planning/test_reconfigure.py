@@ -7,15 +7,13 @@ import itertools
 import numpy as np
 import pytest
 
-from formflight.planning.reconfigure import (
+from formflight.planning.assignment import (
     AssignmentError,
-    apply_tps,
     assign,
     assignment_costs,
     capt_separation_ok,
-    fit_tps,
-    match_tps,
 )
+from formflight.planning.tps import apply_tps, fit_tps, match_tps
 
 # (n, m): square up to n = 7, rectangular m = n + 2 up to n = 5.
 SIZES = [(1, 1), (3, 3), (5, 5), (7, 7), (1, 3), (3, 5), (5, 7)]

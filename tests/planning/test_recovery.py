@@ -27,7 +27,7 @@ from formflight.planning.recovery import (
     reform,
     shortest_path_to_leaf,
 )
-from formflight.simulation.result import Event
+from formflight.result import Event
 
 # Root R; A (1 m from R) leads a1 (3 m from A) and a2 (4 m); B (2 m from R) leads b1
 # (1.5 m), which leads c1 (1 m). By hand, from R the leaves cost a1 1 + 3 = 4,

@@ -23,15 +23,14 @@ from typer.testing import CliRunner
 from formflight.cli.main import app
 from formflight.errors import InputFileError
 from formflight.io.problem import load_problem
-from formflight.planning.reconfigure import (
+from formflight.planning.assignment import (
     AssignmentError,
     assign,
     assignment_costs,
     capt_separation_ok,
-    fit_tps,
-    match_tps,
 )
 from formflight.planning.sinkhorn import barycentres, soft_correspondence
+from formflight.planning.tps import fit_tps, match_tps
 from tests.processes import formflight
 
 

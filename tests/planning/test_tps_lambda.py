@@ -34,7 +34,8 @@ from scipy.interpolate import RBFInterpolator
 from scipy.linalg import null_space
 from scipy.spatial.distance import cdist
 
-from formflight.planning.reconfigure import assign, match_tps
+from formflight.planning.assignment import assign
+from formflight.planning.tps import match_tps
 
 LARGE = 10.0  # the largest lam of the benchmark's lambda study
 

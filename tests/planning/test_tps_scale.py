@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 from scipy.special import logsumexp
 
-from formflight.planning.reconfigure import (
+from formflight.planning.sinkhorn import barycentres, soft_correspondence
+from formflight.planning.tps import (
     TpsBasis,
     farthest_point_centres,
     fit_tps,
     fit_tps_reduced,
     match_tps,
 )
-from formflight.planning.sinkhorn import barycentres, soft_correspondence
 
 
 @pytest.mark.parametrize("lam", [0.0, 0.1, 10.0])

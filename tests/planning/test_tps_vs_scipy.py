@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import RBFInterpolator
 
-from formflight.planning.reconfigure import fit_tps, fit_tps_reduced
+from formflight.planning.tps import fit_tps, fit_tps_reduced
 
 SCIPY_KERNEL = {2: "thin_plate_spline", 3: "linear"}
 LAMS = (0.0, 1e-3, 0.1, 1.0, 10.0)

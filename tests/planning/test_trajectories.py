@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from formflight.errors import FormflightError
+from formflight.planning.assignment import assign
 from formflight.planning.base import Inbox
-from formflight.planning.reconfigure import assign
 from formflight.planning.trajectories import (
     TrajectoryPlanner,
     plan_transition,

@@ -19,9 +19,8 @@ from formflight.io.scenario import Scenario, builtin_text, load_scenario, parse_
 from formflight.metrics import summarize
 from formflight.metrics.failure import FORMATION_ERROR_THRESHOLD, failure_metrics
 from formflight.planning.recovery import FAILURE_DETECTED, SLOT_MOVE, parse_move
-from formflight.simulation import kernel as K
+from formflight.result import CRASHED, SimResult
 from formflight.simulation import run
-from formflight.simulation.result import SimResult
 
 
 def _detection_table() -> str:
@@ -215,7 +214,7 @@ def test_the_scenario_reforms_without_a_collision(
     assert swarm["formation_error_after_m"] < FORMATION_ERROR_THRESHOLD
     # The failed drone fell to the ground: crashed there, with its impact speed.
     failed = ids.index(swarm["failed_drone"])
-    assert result.status[failed] == K.CRASHED
+    assert result.status[failed] == CRASHED
     assert result.positions[-1, failed, 2] == pytest.approx(0.0, abs=1e-6)
     assert result.touchdown_speed[failed] > 1.0
     # Rule 4: after detection, at every planner tick no healthy setpoint is in the

@@ -8,7 +8,7 @@ import pytest
 from formflight.io.scenario import load_scenario
 from formflight.metrics import summarize
 from formflight.planning.hierarchy import tree_from_drones
-from formflight.simulation import kernel as K
+from formflight.result import FLYING
 from formflight.simulation import run
 
 
@@ -32,7 +32,7 @@ def test_every_case_flies_without_a_collision(case: str, controller: str) -> Non
     m = summarize(result).swarm
     assert m.collisions == 0
     assert m.min_separation_m > m.collision_distance_m
-    assert np.all(result.status == K.FLYING)
+    assert np.all(result.status == FLYING)
     if case == "mismatch":
         masses = [p.mass for p in result.plant]
         assert 0.6 <= min(masses) and max(masses) <= 1.6

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import pytest
 
-from formflight.simulation.compare import Run, settling_ratios
+from formflight.studies.compare import Run, settling_ratios
 
 
 def _run(case: str, controller: str, settling: float | None) -> Run:

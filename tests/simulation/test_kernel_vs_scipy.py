@@ -20,6 +20,7 @@ from formflight.dynamics.deck import NO_DECK
 from formflight.dynamics.mixer import MIXER_KINDS, mixer_matrix
 from formflight.dynamics.model import NONLINEAR
 from formflight.dynamics.params import QuadParams, pack
+from formflight.result import FLYING
 from formflight.simulation import kernel as K
 
 # Unlike Table 1 in every inertia, with the gyroscopic term of eq. (2) on, so
@@ -91,7 +92,7 @@ def kernel_log() -> tuple[np.ndarray, np.ndarray]:
         X0[None, :].copy(),  # state
         np.zeros((1, MEMORY_SIZE)),  # memory
         np.zeros(1, dtype=np.bool_),  # saturated
-        np.full(1, K.FLYING, dtype=np.int64),  # status
+        np.full(1, FLYING, dtype=np.int64),  # status
         np.ones(1, dtype=np.bool_),  # airborne
         contact,
         0,  # k0
@@ -121,7 +122,7 @@ def kernel_log() -> tuple[np.ndarray, np.ndarray]:
         *logs,
     )
     K.advance(NONLINEAR, args)
-    assert args[3][0] == K.FLYING
+    assert args[3][0] == FLYING
     np.testing.assert_allclose(logs[2][:, 0], np.tile(WRENCH, (n_log, 1)), rtol=1e-12, atol=1e-15)
     return np.arange(n_log) * dt_control, logs[0][:, 0]
 

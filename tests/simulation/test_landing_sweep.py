@@ -8,7 +8,7 @@ import pytest
 
 from formflight.errors import ScenarioError
 from formflight.io.scenario import load_scenario
-from formflight.simulation.landing_sweep import FIELDS, TRAVEL_MARGIN, landing_sweep, sweep_point
+from formflight.studies.landing_sweep import FIELDS, TRAVEL_MARGIN, landing_sweep, sweep_point
 
 
 @pytest.fixture(scope="module")

@@ -6,8 +6,8 @@ import numpy as np
 
 from formflight.dynamics import layout as L
 from formflight.planning.base import Inbox
+from formflight.result import Event
 from formflight.simulation import run
-from formflight.simulation.result import Event
 from tests.conftest import make_scenario
 
 DRONE = """

@@ -9,9 +9,9 @@ import pytest
 
 from formflight.metrics import energy
 from formflight.planning import shapes
-from formflight.planning.reconfigure import assign
+from formflight.planning.assignment import assign
 from formflight.planning.trajectories import plan_transition
-from formflight.simulation.reconfiguration import (
+from formflight.studies.reconfiguration import (
     TOLERANCE,
     fly_transition,
     reconfiguration_scenario,

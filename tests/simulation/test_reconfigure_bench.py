@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from scipy.spatial.distance import cdist, pdist
 
-from formflight.planning.reconfigure import METHODS, assign, assignment_costs
+from formflight.planning.assignment import METHODS, assign, assignment_costs
 from formflight.planning.shapes import formation
-from formflight.simulation import reconfigure_bench as rb
+from formflight.studies import reconfigure_bench as rb
 
 FIELDS = [
     "swarm",

@@ -10,7 +10,7 @@ import pytest
 from formflight.dynamics import layout as L
 from formflight.errors import DivergenceError
 from formflight.io.scenario import parse_scenario
-from formflight.simulation import kernel as K
+from formflight.result import CRASHED, FLYING, LANDED
 from formflight.simulation import run
 from tests.conftest import make_scenario, scenario_text
 
@@ -96,14 +96,14 @@ def test_hover_holds_and_step_is_tracked() -> None:
     final = res.positions[-1]
     goal = res.position_setpoints[-1]
     assert np.max(np.linalg.norm(final - goal, axis=1)) < 0.05
-    assert np.all(res.status == K.FLYING)
+    assert np.all(res.status == FLYING)
 
 
 def test_free_fall_hits_the_ground_at_the_closed_form_speed() -> None:
     # All engines stop at t = 0.1 s at 2 m: a straight drop, v = sqrt(2 g h), t = sqrt(2 h / g).
     drone = '[[drones.list]]\nid = "a"\ninitial_position = [0.0, 0.0, 2.0]\n'
     res = run(parse_scenario(scenario_text(drone, duration=1.5) + _all_rotors_fail("a", 0.1)))
-    assert res.status[0] == K.CRASHED
+    assert res.status[0] == CRASHED
     assert res.touchdown_speed[0] == pytest.approx(math.sqrt(2 * G * 2.0), abs=G * 0.001)
     assert res.touchdown_time[0] == pytest.approx(0.1 + math.sqrt(2 * 2.0 / G), abs=0.0011)
     kinds = [e.kind for e in res.events]
@@ -151,7 +151,7 @@ def test_soft_descent_lands() -> None:
     # Logged every control period, so the log holds every held thrust.
     text = scenario_text(drone, duration=6.0).replace("dt_log = 0.01", "dt_log = 0.005")
     res = run(parse_scenario(text))
-    assert res.status[0] == K.LANDED
+    assert res.status[0] == LANDED
     assert [e.kind for e in res.events] == ["touchdown"]
     # It goes straight down, level (no horizontal setpoint, no yaw), so eqs (1)
     # and (5) reduce to z'' = T / m - g, and the thrust is held over each 5 ms
@@ -181,7 +181,7 @@ def test_a_drone_on_the_ground_rests_until_it_takes_off() -> None:
     res = run(make_scenario(drone, duration=6.0))
     before = res.time < 1.0
     np.testing.assert_allclose(res.positions[before, 0], 0.0, atol=1e-12)
-    assert res.status[0] == K.FLYING
+    assert res.status[0] == FLYING
     assert res.positions[-1, 0, 2] == pytest.approx(1.0, abs=0.03)
 
 
@@ -199,7 +199,7 @@ def test_divergence_stops_or_crashes_as_the_scenario_says() -> None:
     with pytest.raises(DivergenceError, match=r"^flip.toml: drone a diverged at t = \d+\.\d{3} s"):
         run(parse_scenario(scenario_text(drone, duration=3.0) + fail, "flip.toml"))
     res = run(parse_scenario(scenario_text(drone, duration=3.0, on_divergence="crash") + fail))
-    assert res.status[0] == K.CRASHED
+    assert res.status[0] == CRASHED
     assert [e.kind for e in res.events] == ["rotor_failure", "rotor_failure", "motor_cut", "crash"]
 
 
@@ -266,7 +266,7 @@ def test_one_engine_out_spins_and_falls() -> None:
     drone = _drone("a", (0.0, 0.0, 5.0), (0.0, 0.0, 5.0))
     text = _fine(scenario_text(drone, duration=4.0) + _rotor_failures("a", 0.2, (1,)))
     res = run(parse_scenario(text))
-    assert res.status[0] == K.CRASHED
+    assert res.status[0] == CRASHED
     assert [e.kind for e in res.events] == ["rotor_failure", "crash"]
     # The contact is the end of the step after the last logged flying sample.
     t_c = res.touchdown_time[0]
@@ -351,7 +351,7 @@ def test_touchdown_on_a_moving_deck_is_measured_against_it_and_the_drone_rides_i
     sc = make_scenario(drone, duration=8.0, extra=deck)
     res = run(sc)
     assert sc.deck is not None
-    assert res.status[0] == K.LANDED and bool(res.on_deck[0])
+    assert res.status[0] == LANDED and bool(res.on_deck[0])
     t_c = res.touchdown_time[0]
     centre = sc.deck.state(t_c)
     assert res.touchdown_position is not None
@@ -394,7 +394,7 @@ def test_flying_into_the_decks_side_is_a_crash() -> None:
     waypoints = [{ time = 0.2, position = [1.0, 0.0, 0.3] }]
     """
     res = run(make_scenario(drone, duration=4.0, extra=deck))
-    assert res.status[0] == K.CRASHED
+    assert res.status[0] == CRASHED
     (crash,) = [e for e in res.events if e.kind == "crash"]
     assert "side" in crash.detail
     # It hit the deck's edge, at x = 0 (the footprint is 6 m long around x = 3).

@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 
 from formflight.io.results import save
+from formflight.result import SimResult
 from formflight.simulation import run
-from formflight.simulation.result import SimResult
 from tests.conftest import make_scenario
 
 # Leader L, sub-leader S with follower F; F loses an engine at 1.5 s; a gust from 0.5 s.

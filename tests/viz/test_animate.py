@@ -15,7 +15,7 @@ import pytest
 from PIL import Image
 
 from formflight.errors import FormflightError
-from formflight.simulation.result import SimResult
+from formflight.result import SimResult
 from formflight.viz.animate import animate_result, frame_indices
 from tests.cli.test_cli import ff
 

@@ -12,8 +12,8 @@ import pytest
 from matplotlib.text import Annotation
 
 from formflight.io.scenario import load_scenario
+from formflight.result import SimResult
 from formflight.simulation import run
-from formflight.simulation.result import SimResult
 from formflight.viz import plots
 from formflight.viz.runinfo import run_info
 

@@ -12,7 +12,7 @@ from matplotlib.lines import Line2D
 from formflight.metrics.separation import separation_over_time
 from formflight.planning.hierarchy import tree_from_ids
 from formflight.planning.recovery import reform
-from formflight.simulation.result import SimResult
+from formflight.result import SimResult
 from formflight.viz import plots
 from formflight.viz.runinfo import RunInfo, featured_drones, run_info
 from tests.cli.test_cli import ff  # its own process group, ended on every way out

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from formflight.io.scenario import builtin_names
-from formflight.simulation.compare import Run
-from formflight.simulation.reconfigure_bench import BenchmarkRow
+from formflight.studies.compare import Run
+from formflight.studies.reconfigure_bench import BenchmarkRow
 from formflight.viz.report import (
     FAILURE_SCENARIOS,
     LANDING_SCENARIO,

@@ -110,7 +110,7 @@ def compare_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Compare controllers over a scenario's cases: settling, overshoot, separation, effort."""
-    from formflight.simulation.compare import THESIS_SMC_OVER_LQR, compare, settling_ratios
+    from formflight.studies.compare import THESIS_SMC_OVER_LQR, compare, settling_ratios
 
     ctrl = [c.strip() for c in controllers.split(",") if c.strip()]
     case_list = [c.strip() for c in cases.split(",") if c.strip()]
@@ -169,7 +169,7 @@ def reconfigure_command(
     from formflight.dynamics.params import QuadParams
     from formflight.errors import AssignmentError
     from formflight.io.problem import load_problem
-    from formflight.planning.reconfigure import METHODS, assign, capt_separation_ok
+    from formflight.planning.assignment import METHODS, assign, capt_separation_ok
     from formflight.planning.transitions import synchronized_min_separation
 
     if method not in METHODS:
@@ -270,7 +270,7 @@ def bench_command(
     repeats: Annotated[int, typer.Option(help="Timed runs per size (median).", min=1)] = 3,
 ) -> None:
     """Drone-steps per second of the full loop (nonlinear plant, LQR-I, mixer, RK4 at 1 ms)."""
-    from formflight.simulation.bench import bench, compile_time
+    from formflight.studies.bench import bench, compile_time
 
     try:
         ns = [int(s) for s in sizes.split(",") if s.strip()]
@@ -344,7 +344,7 @@ def _with_progress(sc: Any, controller: str | None, run: Any) -> Any:
 def _write_run(out_dir: Path, result: Any, metrics_text: str) -> None:
     """``out_dir/result.nc`` and ``metrics.json``, both or neither (a stop leaves the old pair)."""
     from formflight.io.results import save
-    from formflight.simulation.compare import held_signals
+    from formflight.studies.pool import held_signals
 
     out_dir.mkdir(parents=True, exist_ok=True)
     staged = {

@@ -11,7 +11,7 @@ from rich.table import Table
 
 from formflight.cli.app import fmt
 from formflight.errors import FormflightError
-from formflight.simulation import landing_sweep as ls
+from formflight.studies import landing_sweep as ls
 
 COLUMNS = {
     "plant": "plant",

@@ -11,7 +11,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from formflight.simulation import reconfigure_bench as rb
+from formflight.studies import reconfigure_bench as rb
 
 COLUMNS = {
     "swarm": "swarm",

@@ -10,7 +10,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from formflight.errors import FormflightError
-from formflight.planning import scale_bench as sb
+from formflight.studies import scale_bench as sb
 
 
 def _int_list(text: str, option: str) -> list[int]:

@@ -18,7 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from formflight.errors import InputFileError
 
-# Beyond this size squared distances overflow float64 (see planning.reconfigure).
+# Beyond this size squared distances overflow float64 (see planning._sets).
 _MAX_COORDINATE = 1e150
 Point = Annotated[list[float], Field(min_length=2, max_length=3)]
 

@@ -36,7 +36,7 @@ import xarray as xr
 from formflight.dynamics import layout as L
 from formflight.dynamics.params import QuadParams
 from formflight.errors import ResultFileError
-from formflight.simulation.result import Event, SimResult
+from formflight.result import Event, SimResult
 
 FORMAT = "formflight-result"
 FORMAT_VERSION = 1

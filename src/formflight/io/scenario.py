@@ -14,7 +14,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from pydantic import ValidationError
@@ -39,6 +39,9 @@ from formflight.io.schema import (
     WindSpec,
 )
 from formflight.io.validation import key_and_problem, plain_data
+
+if TYPE_CHECKING:  # the result type only: reading a result needs no scenario
+    from formflight.result import SimResult
 
 
 @dataclass(frozen=True)
@@ -370,7 +373,7 @@ def _from_tables(raw: dict[str, Any], source: str, case: str | None) -> Scenario
             key, msg = key_and_problem(exc)
             raise ScenarioError(msg, source=_where(source, name), key=key) from None
     # Here, not at the top: the controllers import the scenario's types.
-    from formflight.control.select import check_controller
+    from formflight.io.controller import check_controller
 
     scenarios = {}
     for name, spec in specs.items():
@@ -615,3 +618,31 @@ def _resolve_drone(
         offset=None if offset is None else np.array(offset, dtype=float),
         pad=None if pad is None else np.array(pad, dtype=float),
     )
+
+
+def scenario_of(result: SimResult) -> Scenario | None:
+    """The scenario (and case) a result was run from, from the text it carries.
+
+    That text is written from the resolved scenario that was run
+    (``Scenario.to_toml``), so changes made in Python are in it.
+
+    Parameters
+    ----------
+    result : SimResult
+
+    Returns
+    -------
+    Scenario or None
+        None if the text no longer validates (a result from another version).
+    """
+    try:
+        sc = parse_scenario(result.scenario_text, result.scenario_name)
+    except ScenarioError:
+        return None
+    if result.case == sc.case or result.case not in sc.cases:
+        return dataclasses.replace(sc, case=result.case)
+    # A result from before the written text: it carries the whole file, all its cases.
+    try:
+        return parse_scenario(result.scenario_text, result.scenario_name, result.case)
+    except ScenarioError:
+        return None

@@ -25,9 +25,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from formflight.io.scenario import scenario_of
 from formflight.metrics import separation
 from formflight.metrics.jsonable import json_ready
-from formflight.simulation.result import SimResult
+from formflight.result import SimResult
 
 if TYPE_CHECKING:
     from formflight.planning.recovery import SlotMove
@@ -127,7 +128,7 @@ def _formation_error(result: SimResult, moves: list[SlotMove], failed: set[int])
     """Formation error ``(T,)`` [m] of the formation the planner ended with; empty if none."""
     from formflight.planning.hierarchy import tree_from_drones
 
-    scenario = result.scenario()
+    scenario = scenario_of(result)
     if scenario is None or scenario.formation is None:
         return np.zeros(0)
     tree = tree_from_drones(scenario.drones)

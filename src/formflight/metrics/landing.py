@@ -25,8 +25,7 @@ from typing import Any
 import numpy as np
 
 from formflight.metrics.jsonable import json_ready
-from formflight.simulation import kernel
-from formflight.simulation.result import SimResult
+from formflight.result import LANDED, SimResult
 
 
 @dataclass(frozen=True)
@@ -62,7 +61,7 @@ def landing_metrics(result: SimResult, pads: np.ndarray) -> LandingMetrics:
     speed = np.hypot(normal, horizontal)
     error = landing_errors(result, pads)
     on = np.asarray(result.on_deck, dtype=bool)
-    landed = on & (np.asarray(result.status) == kernel.LANDED)
+    landed = on & (np.asarray(result.status) == LANDED)
 
     def worst(v: np.ndarray) -> float:
         return float(np.max(v)) if v.size else math.nan

@@ -8,13 +8,13 @@ from typing import Any
 
 import numpy as np
 
+from formflight.io.scenario import scenario_of
 from formflight.metrics import energy, separation
 from formflight.metrics.failure import FailureMetrics, failure_metrics, has_failure
 from formflight.metrics.jsonable import json_ready
 from formflight.metrics.landing import LandingMetrics, landing_metrics
 from formflight.metrics.step import StepMetrics, step_metrics
-from formflight.simulation import kernel
-from formflight.simulation.result import SimResult
+from formflight.result import CRASHED, DIVERGED, LANDED, STATUS_NAMES, SimResult
 
 
 @dataclass(frozen=True)
@@ -104,7 +104,7 @@ def summarize(result: SimResult, collision_distance: float | None = None) -> Met
     Metrics
         ``.swarm`` and ``.drones`` (in the order of ``result.drone_ids``).
     """
-    scenario = result.scenario()
+    scenario = scenario_of(result)
     if collision_distance is None and scenario is not None:
         collision_distance = scenario.metrics.collision_distance
     if collision_distance is None:
@@ -138,7 +138,7 @@ def summarize(result: SimResult, collision_distance: float | None = None) -> Met
     drones = tuple(
         DroneMetrics(
             id=drone_id,
-            status=kernel.STATUS_NAMES[int(status[i])],
+            status=STATUS_NAMES[int(status[i])],
             **{key: rows[key][i] for key in rows},
         )
         for i, drone_id in enumerate(result.drone_ids)
@@ -162,8 +162,8 @@ def summarize(result: SimResult, collision_distance: float | None = None) -> Met
         rotor_energy_j=total_energy,
         energy_efficiency_m_per_kj=swarm_efficiency,
         mean_kinetic_energy_j=float(kinetic.mean()),
-        landed=int(np.sum(status == kernel.LANDED)),
-        crashed=int(np.sum((status == kernel.CRASHED) | (status == kernel.DIVERGED))),
+        landed=int(np.sum(status == LANDED)),
+        crashed=int(np.sum((status == CRASHED) | (status == DIVERGED))),
     )
     failure = failure_metrics(result, collision_distance) if has_failure(result) else None
     landing = None

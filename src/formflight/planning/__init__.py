@@ -1,5 +1,6 @@
 """High-level control: planners that turn shared information into setpoints."""
 
+from formflight.planning.assignment import assign
 from formflight.planning.base import Inbox, Planner
 from formflight.planning.hierarchy import (
     Formation,
@@ -8,7 +9,7 @@ from formflight.planning.hierarchy import (
     tree_from_formation,
     tree_from_ids,
 )
-from formflight.planning.reconfigure import assign, fit_tps, match_tps
+from formflight.planning.tps import fit_tps, match_tps
 from formflight.planning.waypoints import WaypointPlanner
 
 __all__ = [

@@ -50,7 +50,7 @@ from formflight.planning.base import Inbox
 from formflight.planning.deck_estimator import DeckEstimator
 
 if TYPE_CHECKING:
-    from formflight.simulation.result import SimResult
+    from formflight.result import SimResult
 
 APPROACH, ALIGN, DESCEND = 0, 1, 2
 PHASE_NAMES = ("approach", "align", "descend")

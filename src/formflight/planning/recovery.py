@@ -43,7 +43,7 @@ from formflight.planning.detection import (
     tilt,
 )
 from formflight.planning.hierarchy import DETACHED, FormationTree, HierarchyPlanner
-from formflight.simulation.result import Event
+from formflight.result import Event
 
 if TYPE_CHECKING:
     from formflight.io.scenario import Scenario

@@ -28,12 +28,10 @@ from formflight.dynamics.model import (
     set_world_velocity,
     world_velocity,
 )
+from formflight.result import CRASHED, DIVERGED, FALLING, FLYING, LANDED
 from formflight.simulation.noise import normal
 
-# A FALLING drone's attitude ran away: the flight controller's failsafe cut its
-# motors, and it falls as a point mass under gravity and wind until it hits.
-FLYING, LANDED, CRASHED, DIVERGED, FALLING = 0, 1, 2, 3, 4
-STATUS_NAMES = ("flying", "landed", "crashed", "diverged", "falling")
+# Why a contact ended a flight (the contact record's C_REASON column).
 REASON_NONE, REASON_NONFINITE, REASON_ATTITUDE, REASON_IMPACT, REASON_SIDE = 0, 1, 2, 3, 4
 REASON_NAMES = ("", "non-finite state", "runaway attitude", "hard touchdown", "hit the deck's side")
 

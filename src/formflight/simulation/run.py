@@ -11,20 +11,19 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from formflight import __version__
-from formflight.control.select import design_controller
+from formflight._version import __version__
 from formflight.dynamics import layout as L
 from formflight.dynamics.deck import DS_Z, NO_DECK
 from formflight.dynamics.mixer import MIXER_KINDS, mixer_matrix
 from formflight.dynamics.model import PLANT_KINDS
 from formflight.dynamics.params import QuadParams, pack
 from formflight.errors import DivergenceError
+from formflight.io.controller import design_controller
 from formflight.io.scenario import Scenario
 from formflight.planning.base import Inbox, Planner
-from formflight.planning.hierarchy import HierarchyPlanner, tree_from_drones
-from formflight.planning.waypoints import WaypointPlanner
+from formflight.planning.default import default_planner
+from formflight.result import DIVERGED, FLYING, LANDED, Event, SimResult
 from formflight.simulation import kernel as K
-from formflight.simulation.result import Event, SimResult
 
 Progress = Callable[[float, float], None]
 
@@ -51,39 +50,6 @@ def mismatched_plants(scenario: Scenario, rng: np.random.Generator) -> tuple[Qua
             )
         )
     return tuple(plants)
-
-
-def default_planner(scenario: Scenario, controller: str | None = None) -> Planner:
-    """The scenario's high-level controller: its formation tree, else the waypoint lists."""
-    waypoints = WaypointPlanner(
-        [d.waypoint_times for d in scenario.drones],
-        [d.waypoint_setpoints for d in scenario.drones],
-    )
-    form = scenario.formation
-    if form is None:
-        return waypoints
-    tree = tree_from_drones(scenario.drones, form.coupling)
-    start = np.array([[*d.initial_position, d.initial_yaw] for d in scenario.drones])
-    leader_planner: object = waypoints
-    if scenario.landing is not None and scenario.deck is not None:
-        # Here, not at the top: planning.landing flies probes through this module.
-        from formflight.planning.landing import landing_guidance
-
-        leader_planner = landing_guidance(scenario, tree.root, controller)
-    hierarchy = HierarchyPlanner(
-        tree,
-        leader_planner,
-        start,
-        scenario.simulation.dt_planner,
-        form.max_speed,
-        form.safe_distance,
-    )
-    if scenario.failure_detection is None:
-        return hierarchy
-    # Here, not at the top: planning.recovery makes the simulator's Event records.
-    from formflight.planning.recovery import recovering_planner
-
-    return recovering_planner(scenario, hierarchy)
 
 
 def _wind_tables(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -150,7 +116,7 @@ def run(
         state[i, L.PSI] = d.initial_yaw
     memory = design.initial_memory(state)
     saturated = np.zeros(n, dtype=np.bool_)
-    status = np.full(n, K.FLYING, dtype=np.int64)
+    status = np.full(n, FLYING, dtype=np.int64)
     airborne = state[:, L.Z] > _surface_at_start(scenario, state) + K.AIRBORNE_HEIGHT
     contact = np.full((n, K.N_CONTACT_COLS), np.nan)
     contact[:, K.C_REASON] = K.REASON_NONE
@@ -198,8 +164,8 @@ def run(
         args = (state, memory, saturated, status, airborne, contact, k0, per_tick, last,
                 *common, setpoint, *tail)  # fmt: skip
         K.advance(PLANT_KINDS[sim.plant], args)
-        if np.any(status == K.DIVERGED):
-            i = int(np.flatnonzero(status == K.DIVERGED)[0])
+        if np.any(status == DIVERGED):
+            i = int(np.flatnonzero(status == DIVERGED)[0])
             reason = K.REASON_NAMES[int(contact[i, K.C_REASON])]
             raise DivergenceError(
                 f"drone {scenario.drones[i].id} diverged at t = {contact[i, K.C_TIME]:.3f} s "
@@ -275,7 +241,7 @@ def _events(
             kind = "divergence"
             detail = K.REASON_NAMES[reason]
         else:
-            kind = "touchdown" if status[i] == K.LANDED else "crash"
+            kind = "touchdown" if status[i] == LANDED else "crash"
             where = "deck" if contact[i, K.C_ON_DECK] == 1.0 else "ground"
             detail = f"{speed:.3f} m/s onto the {where}, tilt {contact[i, K.C_TILT]:.3f} rad"
             if reason == K.REASON_SIDE:

@@ -19,7 +19,7 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
 from formflight.errors import FormflightError
-from formflight.simulation.result import SimResult
+from formflight.result import SimResult
 from formflight.viz.figures import drone_colours, new_figure
 from formflight.viz.runinfo import run_info
 

@@ -20,8 +20,7 @@ from mpl_toolkits.mplot3d import Axes3D
 from formflight.dynamics.deck import DS_Z
 from formflight.errors import InvalidArgumentError
 from formflight.metrics.separation import separation_over_time
-from formflight.simulation.kernel import LANDED
-from formflight.simulation.result import SimResult
+from formflight.result import LANDED, SimResult
 from formflight.viz.figures import drone_colours, mark_events, new_figure, save_png
 from formflight.viz.runinfo import RunInfo, featured_drones, run_info
 

@@ -27,13 +27,9 @@ import numpy as np
 
 from formflight.io.scenario import builtin_names, load_scenario
 from formflight.metrics import summarize
-from formflight.simulation.compare import (
-    THESIS_SMC_OVER_LQR,
-    Run,
-    held_signals,
-    settling_ratios,
-)
-from formflight.simulation.result import SimResult
+from formflight.result import SimResult
+from formflight.studies.compare import THESIS_SMC_OVER_LQR, Run, settling_ratios
+from formflight.studies.pool import held_signals
 from formflight.viz.animate import animate_result, default_suffix
 from formflight.viz.figures import save_png
 from formflight.viz.plots import plot_result
@@ -158,7 +154,7 @@ def comparison_section(ctx: ReportContext) -> Section:
 
 def reconfiguration_section(ctx: ReportContext) -> Section:
     """The multi-failure reconfiguration benchmark (Publication V), flown."""
-    from formflight.simulation import reconfigure_bench as rb
+    from formflight.studies import reconfigure_bench as rb
     from formflight.viz.studies import assignment_figure, benchmark_bars_figure
 
     folder = ctx.folder("reconfiguration")
@@ -444,7 +440,7 @@ nav a { margin-right: 1em; }
 
 
 def _page(sections: list[Section], quick: bool, seconds: float) -> str:
-    from formflight import __version__
+    from formflight._version import __version__
 
     nav = "".join(f"<a href='#{s.anchor}'>{html.escape(s.title)}</a>" for s in sections)
     parts = "".join(

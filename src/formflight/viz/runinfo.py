@@ -11,10 +11,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from formflight.dynamics.deck import Deck
-from formflight.io.scenario import Wind
+from formflight.io.scenario import Wind, scenario_of
 from formflight.planning.hierarchy import tree_from_drones
 from formflight.planning.recovery import SLOT_MOVE, SlotMove, parse_move
-from formflight.simulation.result import Event, SimResult
+from formflight.result import Event, SimResult
 
 # Event kinds drawn as instants on time axes; wind is drawn as a span.
 INSTANT_KINDS = (
@@ -115,7 +115,7 @@ def run_info(result: SimResult) -> RunInfo:
     for e in result.events:
         if e.kind == "rotor_failure" and 0 <= e.drone < n:
             failed[e.drone] = min(failed[e.drone], e.time)
-    scenario = result.scenario()
+    scenario = scenario_of(result)
     if scenario is None:
         # A result written by another version whose text no longer validates:
         # draw what the arrays alone say.

@@ -13,9 +13,9 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from formflight.planning.reconfigure import assign
-from formflight.simulation.compare import Run
-from formflight.simulation.reconfigure_bench import BenchmarkRow, Instance
+from formflight.planning.assignment import assign
+from formflight.studies.compare import Run
+from formflight.studies.reconfigure_bench import BenchmarkRow, Instance
 from formflight.viz.figures import new_figure
 
 CONTROLLER_LABEL = {"lqr": "LQR-I", "smc": "SMC-PD"}

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from formflight.planning.reconfigure import assign, assignment_costs
+from formflight.planning.assignment import assign, assignment_costs
 
 SIZES = (1_000, 5_000)
 SCALE_METHODS = ("distance", "time", "tps")

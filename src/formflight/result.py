@@ -1,4 +1,10 @@
-"""The result of one simulation run."""
+"""The result of one simulation run: ``SimResult``, its ``Event`` records and status codes.
+
+The bottom of the package: reading a result needs neither the simulator nor
+the scenario loader (``io.scenario.scenario_of`` turns the text a result
+carries back into a scenario). The compiled loop reads the status codes from
+here; numba freezes them as constants when it compiles.
+"""
 
 from __future__ import annotations
 
@@ -8,10 +14,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from formflight.dynamics import layout as L
-from formflight.dynamics.params import QuadParams
 
-if TYPE_CHECKING:
-    from formflight.io.scenario import Scenario
+if TYPE_CHECKING:  # only the type: the plant parameters are data the result carries
+    from formflight.dynamics.params import QuadParams
+
+# A drone's final status (``SimResult.status``). A FALLING drone's attitude ran
+# away: the flight controller's failsafe cut its motors, and it falls as a point
+# mass under gravity and wind until it hits.
+FLYING, LANDED, CRASHED, DIVERGED, FALLING = 0, 1, 2, 3, 4
+STATUS_NAMES = ("flying", "landed", "crashed", "diverged", "falling")
 
 
 @dataclass(frozen=True)
@@ -59,7 +70,7 @@ class SimResult:
     plant : tuple of QuadParams
         Each drone's plant parameters (with any mismatch).
     status : ndarray (N,) of int
-        Final status code (``simulation.kernel.FLYING`` ... ``DIVERGED``).
+        Final status code (``FLYING`` ... ``FALLING`` above; ``STATUS_NAMES`` names them).
     touchdown_time, touchdown_speed : ndarray (N,)
         Time [s] and closing speed normal to the surface, relative to it [m/s],
         of each drone's contact with the ground or the deck; NaN where it had none.
@@ -107,31 +118,6 @@ class SimResult:
     world x, y [m]; NaN where none."""
     on_deck: np.ndarray | None = None
     """(N,) bool: the drone came down on the deck."""
-
-    def scenario(self) -> Scenario | None:
-        """The scenario (and case) run, from the text the result carries.
-
-        That text is written from the resolved scenario that was run
-        (``Scenario.to_toml``), so changes made in Python are in it. None if it
-        no longer validates (a result from another version).
-        """
-        # Here, not at the top: the scenario loader is imported by the simulator.
-        import dataclasses
-
-        from formflight.errors import ScenarioError
-        from formflight.io.scenario import parse_scenario
-
-        try:
-            sc = parse_scenario(self.scenario_text, self.scenario_name)
-        except ScenarioError:
-            return None
-        if self.case == sc.case or self.case not in sc.cases:
-            return dataclasses.replace(sc, case=self.case)
-        # A result from before the written text: it carries the whole file, all its cases.
-        try:
-            return parse_scenario(self.scenario_text, self.scenario_name, self.case)
-        except ScenarioError:
-            return None
 
     @property
     def n_drones(self) -> int:

@@ -28,7 +28,7 @@ from formflight.planning.trajectories import (
     Transition,
     transition_separation,
 )
-from formflight.simulation.result import SimResult
+from formflight.result import SimResult
 from formflight.simulation.run import run
 
 # Ours: the reform tolerance [m], the hover before moving and the time allowed after arrival [s].

@@ -1,25 +1,4 @@
-"""Reconfiguration after failures: which surviving drone flies to which slot.
-
-Publication V reconfigures a swarm after several drones fail by assigning the
-survivors to the slots of the new formation with a distance-optimal, a
-time-optimal and a thin plate spline (TPS) method; the thesis describes only
-the TPS energy, eq. (39). The publication's exact algorithm definitions are not
-known here, so this module implements the standard methods its names point to:
-
-``"distance"``
-    Least total Euclidean distance, solved exactly as a rectangular linear
-    assignment (``scipy.optimize.linear_sum_assignment``).
-``"time"``
-    Least maximum distance (every drone flies at the same speed, so the
-    longest leg sets the reconfiguration time): exact bottleneck assignment by
-    threshold search with a bipartite matching feasibility test, then the
-    least total distance among the assignments under that bottleneck.
-``"capt"``
-    Least sum of squared distances (Turpin, Michael, Kumar, IJRR 2014), with
-    :func:`capt_separation_ok` for their collision-free condition.
-``"tps"``
-    TPS point matching in the manner of TPS-RPM (Chui & Rangarajan, CVPR
-    2000, thesis ref. [34]), then one drone per slot.
+"""Thin plate spline (TPS) point matching, eq. (39): the ``"tps"`` assignment method.
 
 Symbols as in the thesis, eq. (39): ``v_i`` are the drones' positions (the
 model, initial formation), ``x_j`` the slots (the scene, desired formation),
@@ -93,57 +72,28 @@ Choices that are ours, not the thesis's:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 import numba as nb
 import numpy as np
 from scipy.linalg import solve_triangular
-from scipy.optimize import linear_sum_assignment
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import maximum_bipartite_matching
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist, pdist
 
-from formflight.errors import AssignmentError, FormflightError
+from formflight.errors import AssignmentError
+from formflight.planning._sets import check_lam, check_sets, lsa, point_array, real_array
 from formflight.planning.sinkhorn import barycentres, soft_correspondence
 
-Method = Literal["distance", "time", "capt", "tps"]
-METHODS: tuple[str, ...] = ("distance", "time", "capt", "tps")
-
 __all__ = [
-    "AssignmentCosts",
-    "AssignmentError",
     "TpsBasis",
     "TpsMatch",
     "TpsWarp",
     "apply_tps",
-    "assign",
-    "assignment_costs",
-    "capt_separation_ok",
     "farthest_point_centres",
     "fit_tps",
     "fit_tps_reduced",
     "match_tps",
 ]
-
-
-@dataclass(frozen=True)
-class AssignmentCosts:
-    """Costs of one assignment.
-
-    Attributes
-    ----------
-    total_distance : float
-        Sum of the drones' straight-line distances to their slots [m].
-    max_distance : float
-        Longest single distance [m].
-    sum_squared : float
-        Sum of squared distances [m^2].
-    """
-
-    total_distance: float
-    max_distance: float
-    sum_squared: float
 
 
 @dataclass(frozen=True)
@@ -192,236 +142,6 @@ class TpsMatch:
     dims: int
 
 
-# Squared distances of coordinates up to this size stay finite in float64 (3 * (2e150)^2
-# < 1.8e308); beyond it the costs overflow to inf and no assignment can be compared.
-_MAX_COORDINATE = 1e150
-
-
-def _real_array(name: str, values: object) -> np.ndarray:
-    """``values`` as a float array, or an AssignmentError naming ``name``."""
-    try:
-        a = np.asarray(values, dtype=float)
-    except (TypeError, ValueError):
-        raise AssignmentError(f"{name}: not an array of real numbers") from None
-    if not np.all(np.isfinite(a)):
-        raise AssignmentError(f"{name}: must be finite (no NaN or inf)")
-    if a.size and np.abs(a).max() > _MAX_COORDINATE:
-        raise AssignmentError(f"{name}: coordinates must be at most {_MAX_COORDINATE:g} in size")
-    return a
-
-
-def _points(name: str, values: object, dims: tuple[int, ...] | None = None) -> np.ndarray:
-    """A finite (k, d) point array; ``dims`` the allowed widths (None: any d >= 1)."""
-    a = _real_array(name, values)
-    if a.ndim != 2 or a.shape[1] < 1 or (dims is not None and a.shape[1] not in dims):
-        width = "d" if dims is None else " or ".join(str(d) for d in dims)
-        raise AssignmentError(f"{name}: must be a (k, {width}) array, got shape {a.shape}")
-    return a
-
-
-def _check_lam(lam: object, name: str = "lam") -> float:
-    try:
-        value = float(lam)  # type: ignore[arg-type]  # checked here
-    except (TypeError, ValueError):
-        raise AssignmentError(f"{name}: must be a real number, got {lam!r}") from None
-    if not (np.isfinite(value) and value >= 0):
-        raise AssignmentError(f"{name} must be non-negative, got {lam}")
-    return value
-
-
-def _check_sets(positions: np.ndarray, slots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    p = _real_array("positions", positions)
-    s = _real_array("slots", slots)
-    if p.ndim != 2 or s.ndim != 2 or p.shape[1] != s.shape[1] or p.shape[1] < 1:
-        raise AssignmentError(
-            f"positions and slots must be (n, d) and (m, d) arrays, d >= 1, "
-            f"got {p.shape} and {s.shape}"
-        )
-    n, m = p.shape[0], s.shape[0]
-    if n == 0:
-        raise AssignmentError("positions must hold at least one drone")
-    if m < n:
-        raise AssignmentError(f"fewer slots than drones: m = {m} < n = {n}")
-    return p, s
-
-
-def _check_assignment(assignment: object, n: int, m: int) -> np.ndarray:
-    """A one-to-one drone -> slot index array (n,), every index in [0, m)."""
-    a = _real_array("assignment", assignment)
-    if a.shape != (n,):
-        raise AssignmentError(f"assignment must have shape ({n},), got {a.shape}")
-    if np.any(a != np.round(a)) or np.any((a < 0) | (a >= m)):
-        raise AssignmentError(f"assignment: slot indices must be integers in [0, {m})")
-    idx = a.astype(int)
-    if np.unique(idx).size != n:
-        raise AssignmentError("assignment: a slot is given to two drones")
-    return idx
-
-
-def _lsa(cost: np.ndarray) -> np.ndarray:
-    rows, cols = linear_sum_assignment(cost)
-    out = np.empty(cost.shape[0], dtype=int)
-    out[rows] = cols
-    return out
-
-
-def _matches_all(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]) -> bool:
-    """Whether every drone can get its own slot using only the edges (rows, cols)."""
-    graph = csr_matrix((np.ones(rows.size, dtype=np.int8), (rows, cols)), shape=shape)
-    return bool(np.all(maximum_bipartite_matching(graph, perm_type="column") >= 0))
-
-
-def _bottleneck(dist: np.ndarray) -> np.ndarray:
-    """Least maximum distance, then least total distance under it (exact).
-
-    The bottleneck is at least every drone's nearest slot distance (and every
-    slot's nearest drone when all slots must be used). From that bound the
-    threshold grows geometrically until a full matching exists; the edges
-    under it are kept as a sparse list, and a binary search over their
-    distinct lengths, each step a bipartite matching test on that list, finds
-    the exact bottleneck edge. The tie-break is a least total distance
-    assignment that may use only the edges up to the bottleneck.
-    """
-    n, m = dist.shape
-    lo = float(dist.min(axis=1).max())
-    if n == m:
-        lo = max(lo, float(dist.min(axis=0).max()))
-    top = float(dist.max())
-    prev, thr = lo, lo
-    while True:
-        rows, cols = np.nonzero(dist <= thr)
-        if _matches_all(rows, cols, dist.shape):
-            break
-        prev, thr = thr, min(top, thr + max(0.25 * thr, 1e-3 * top))
-    weights = dist[rows, cols]
-    # The bottleneck is one of the edge lengths in [prev, thr]; thr is feasible.
-    candidates = np.unique(weights[weights >= prev])
-    a, b = 0, candidates.size - 1
-    while a < b:
-        mid = (a + b) // 2
-        keep = weights <= candidates[mid]
-        if _matches_all(rows[keep], cols[keep], dist.shape):
-            b = mid
-        else:
-            a = mid + 1
-    threshold = float(candidates[a])
-    # The tie-break: least total distance with every edge at most the bottleneck.
-    # Edges above it cost more than any such assignment's total, so the dense
-    # solver never takes one. (scipy's sparse min_weight_full_bipartite_matching
-    # did the same on the sparse graph, but never returned on some lattice
-    # instances with many equal distances.)
-    cost = np.where(dist <= threshold, dist, n * threshold + 1.0 + dist)
-    result = _lsa(cost)
-    if dist[np.arange(n), result].max() > threshold:
-        raise FormflightError("bottleneck tie-break left the threshold; report this as a bug")
-    return result
-
-
-def assign(
-    positions: np.ndarray,
-    slots: np.ndarray,
-    method: Method = "distance",
-    lam: float = 0.0,
-) -> np.ndarray:
-    """Assign each drone to its own slot.
-
-    Parameters
-    ----------
-    positions : ndarray (n, d)
-        Drone positions [m], usually d = 3.
-    slots : ndarray (m, d)
-        Slot positions of the new formation [m], m >= n.
-    method : {"distance", "time", "capt", "tps"}
-        Least total distance, least maximum distance (ties broken by least
-        total distance), least sum of squared distances, or TPS matching
-        (:func:`match_tps`); see the module docstring.
-    lam : float
-        TPS regularisation :math:`\\lambda` of eq. (39), dimensionless; used by
-        ``"tps"`` only.
-
-    Returns
-    -------
-    ndarray (n,) of int
-        Slot index of each drone; no slot is used twice.
-
-    Raises
-    ------
-    AssignmentError
-        (a ``ValueError``) on mismatched shapes, m < n, non-finite input, a
-        negative or non-finite ``lam`` or an unknown method.
-    """
-    p, s = _check_sets(positions, slots)
-    lam = _check_lam(lam)
-    if method == "tps":
-        return match_tps(p, s, lam=lam).assignment
-    dist = cdist(p, s)
-    if method == "distance":
-        return _lsa(dist)
-    if method == "time":
-        return _bottleneck(dist)
-    if method == "capt":
-        return _lsa(dist**2)
-    raise AssignmentError(f"unknown assignment method {method!r}")
-
-
-def assignment_costs(
-    positions: np.ndarray, slots: np.ndarray, assignment: np.ndarray
-) -> AssignmentCosts:
-    """Total, maximum and squared distances of an assignment.
-
-    Parameters
-    ----------
-    positions : ndarray (n, d)
-        Drone positions [m].
-    slots : ndarray (m, d)
-        Slot positions [m].
-    assignment : ndarray (n,) of int
-        Slot index of each drone.
-
-    Returns
-    -------
-    AssignmentCosts
-    """
-    p, s = _check_sets(positions, slots)
-    a = _check_assignment(assignment, p.shape[0], s.shape[0])
-    d = np.linalg.norm(s[a] - p, axis=1)
-    return AssignmentCosts(float(d.sum()), float(d.max()), float(np.sum(d**2)))
-
-
-def capt_separation_ok(
-    positions: np.ndarray, slots: np.ndarray, assignment: np.ndarray, radius: float
-) -> bool:
-    """Whether starts and assigned goals meet the CAPT separation condition.
-
-    Turpin, Michael and Kumar (IJRR 2014): with the least-sum-of-squares
-    assignment and synchronized straight-line flights, no two robots of radius
-    R collide if all starts, and all goals, are pairwise more than
-    :math:`2\\sqrt{2} R` apart.
-
-    Parameters
-    ----------
-    positions : ndarray (n, d)
-        Start positions [m].
-    slots : ndarray (m, d)
-        Slot positions [m]; only the assigned ones are checked.
-    assignment : ndarray (n,) of int
-        Slot index of each drone.
-    radius : float
-        Drone radius R [m].
-
-    Returns
-    -------
-    bool
-    """
-    p, s = _check_sets(positions, slots)
-    radius = _check_lam(radius, "radius")
-    goals = s[_check_assignment(assignment, p.shape[0], s.shape[0])]
-    if p.shape[0] < 2:
-        return True
-    limit = 2.0 * np.sqrt(2.0) * radius
-    return bool(pdist(p).min() > limit and pdist(goals).min() > limit)
-
-
 def _kernel(r: np.ndarray, d: int) -> np.ndarray:
     if d == 2:
         safe = np.where(r > 0, r, 1.0)
@@ -464,13 +184,13 @@ def fit_tps(source: np.ndarray, target: np.ndarray, lam: float = 0.0) -> TpsWarp
         the affine space (fewer than d + 1, all collinear in 2D or coplanar in
         3D), or repeated control points at ``lam = 0``.
     """
-    c = _points("source", source, (2, 3))
-    y = _real_array("target", target)
+    c = point_array("source", source, (2, 3))
+    y = real_array("target", target)
     if c.shape != y.shape or c.shape[0] == 0:
         raise AssignmentError(
             f"source and target must both be (k, 2) or (k, 3), k >= 1, got {c.shape} and {y.shape}"
         )
-    lam = _check_lam(lam)
+    lam = check_lam(lam)
     k, d = c.shape
     P = np.hstack([np.ones((k, 1)), c])
     if np.linalg.matrix_rank(P) < d + 1:
@@ -506,7 +226,7 @@ def apply_tps(warp: TpsWarp, points: np.ndarray) -> np.ndarray:
         Warped points [m].
     """
     d = warp.centres.shape[1]
-    q = _points("points", points, (d,))
+    q = point_array("points", points, (d,))
     U = _kernel(cdist(q, warp.centres), d)
     return U @ warp.weights + warp.affine[0] + q @ warp.affine[1:]
 
@@ -528,7 +248,7 @@ def farthest_point_centres(points: np.ndarray, k: int) -> np.ndarray:
     -------
     ndarray (k,) of int
     """
-    pts = _points("points", points)
+    pts = point_array("points", points)
     n = pts.shape[0]
     if not isinstance(k, int | np.integer) or not 1 <= k <= n:
         raise AssignmentError(f"need 1 <= k <= {n} centres, got {k}")
@@ -622,8 +342,8 @@ class TpsBasis:
     @classmethod
     def build(cls, source: np.ndarray, centres: np.ndarray) -> TpsBasis:
         """Factor the reduced TPS of control points ``source`` (n, d) with ``centres`` (k, d)."""
-        v = _real_array("source", source)
-        c = _real_array("centres", centres)
+        v = real_array("source", source)
+        c = real_array("centres", centres)
         if v.ndim != 2 or c.ndim != 2 or v.shape[1] != c.shape[1] or v.shape[1] not in (2, 3):
             raise AssignmentError(
                 f"source and centres must be (n, d) and (k, d), d = 2 or 3; "
@@ -673,13 +393,13 @@ class TpsBasis:
         )
 
     def _spectrum(self, target: np.ndarray, lam: float) -> np.ndarray:
-        lam = _check_lam(lam)
+        lam = check_lam(lam)
         z = self.basis.T @ np.asarray(target, dtype=float)
         return z / (1.0 + lam * self.sigma2)[:, None]
 
     def values(self, target: np.ndarray, lam: float) -> np.ndarray:
         """The fit to ``target`` (n, d) evaluated at the control points, (n, d)."""
-        lam = _check_lam(lam)
+        lam = check_lam(lam)
         y = np.ascontiguousarray(target, dtype=float)
         return np.asarray(_smooth(self.basis, y, 1.0 / (1.0 + lam * self.sigma2)))
 
@@ -733,7 +453,7 @@ def _identity_match(p: np.ndarray, s: np.ndarray) -> TpsMatch:
     module docstring for why this is the answer when no warp can be fitted.
     """
     n, m = p.shape[0], s.shape[0]
-    result = _lsa(cdist(p, s, "sqeuclidean"))
+    result = lsa(cdist(p, s, "sqeuclidean"))
     corr = csr_matrix((np.ones(n), (np.arange(n), result)), shape=(n, m))
     return TpsMatch(assignment=result, warped=p.copy(), correspondence=corr, dims=p.shape[1])
 
@@ -805,14 +525,14 @@ def match_tps(
     Raises
     ------
     AssignmentError
-        As :func:`assign`, or on a bad ``dims``, ``cooling``, ``lam_init`` or
-        ``max_centres``. Drones too few or too degenerate for a warp (at most
-        ``dims + 1``, collinear, coplanar in 3D, coincident) are no error: the
-        warp is held at the identity and the result is the least sum of squared
-        distances, in ``dims`` dimensions if given, else in all the array's
-        coordinates (module docstring).
+        As :func:`formflight.planning.assignment.assign`, or on a bad ``dims``,
+        ``cooling``, ``lam_init`` or ``max_centres``. Drones too few or too
+        degenerate for a warp (at most ``dims + 1``, collinear, coplanar in 3D,
+        coincident) are no error: the warp is held at the identity and the
+        result is the least sum of squared distances, in ``dims`` dimensions if
+        given, else in all the array's coordinates (module docstring).
     """
-    p, s = _check_sets(positions, slots)
+    p, s = check_sets(positions, slots)
     width = p.shape[1]
     if width not in (2, 3):
         raise AssignmentError(f"TPS matching needs 2D or 3D points, got width {width}")
@@ -825,8 +545,8 @@ def match_tps(
         raise AssignmentError(f"dims must be 2 or 3 (at most the width {width}), got {dims}")
     if not (isinstance(cooling, int | float | np.floating) and 0 < cooling < 1):
         raise AssignmentError(f"cooling must be in (0, 1), got {cooling}")
-    lam = _check_lam(lam)
-    lam_init = _check_lam(lam_init, "lam_init")
+    lam = check_lam(lam)
+    lam_init = check_lam(lam_init, "lam_init")
     if not isinstance(max_centres, int | np.integer) or max_centres < dims + 1:
         raise AssignmentError(f"max_centres must be an integer >= {dims + 1}, got {max_centres}")
     n, m = p.shape[0], s.shape[0]
@@ -865,7 +585,7 @@ def match_tps(
     assert soft is not None
     drones = soft.plan[:n].tocsr()
     corr = csr_matrix(drones.multiply(1.0 / np.asarray(drones.sum(axis=1))))
-    result = _lsa(cdist(warped, x))
+    result = lsa(cdist(warped, x))
     return TpsMatch(
         assignment=result, warped=warped * scale + centre, correspondence=corr, dims=dims
     )

@@ -4,7 +4,7 @@ Issue 6, item 5. Six leaderless swarms (:data:`SWARMS`) each lose a seeded
 ``clustered`` and a ``scattered`` set of drones (:func:`failed_drones`); the
 survivors take the slots of the same shape regenerated for their number at
 the same spacing, centred on their centroid, by each method of
-``planning.reconfigure``; every assignment is flown (synchronized
+``planning.assignment``; every assignment is flown (synchronized
 minimum-jerk straight lines, LQR-I, nonlinear plant) and measured
 (:class:`BenchmarkRow`). :func:`lambda_study` counts what TPS does to the
 slots as its regularisation grows; :func:`findings` checks the publication's
@@ -27,16 +27,11 @@ from scipy.spatial.distance import cdist
 from formflight.dynamics.params import QuadParams
 from formflight.errors import FormflightError
 from formflight.metrics.jsonable import json_ready
-from formflight.planning.reconfigure import (
-    METHODS,
-    assign,
-    assignment_costs,
-    capt_separation_ok,
-    match_tps,
-)
+from formflight.planning.assignment import METHODS, assign, assignment_costs, capt_separation_ok
 from formflight.planning.shapes import formation
+from formflight.planning.tps import match_tps
 from formflight.planning.trajectories import plan_transition
-from formflight.simulation.reconfiguration import HOLD, fly_transition
+from formflight.studies.reconfiguration import HOLD, fly_transition
 
 # Ours: formation spacing [m], centre of the swarms [m], speed limit of every drone [m/s],
 # and the share of drones that fail.
@@ -138,7 +133,7 @@ class BenchmarkRow:
 
     ``total_distance_m`` and ``max_distance_m`` are the planned straight-line
     moves [m]; ``compute_time_s`` the wall time of the assignment [s]; the
-    rest are measured on the flight (``simulation.reconfiguration.ReformMetrics``).
+    rest are measured on the flight (``studies.reconfiguration.ReformMetrics``).
     """
 
     swarm: str
@@ -169,7 +164,7 @@ class PlanRow:
         Least pairwise distance along the planned lines, exact [m].
     capt_condition_holds : bool
         Whether starts and goals meet Turpin et al.'s separation condition
-        (``planning.reconfigure.capt_separation_ok``).
+        (``planning.assignment.capt_separation_ok``).
     """
 
     swarm: str
@@ -204,7 +199,7 @@ def fly_benchmark(
     swarms : sequence of Swarm
         Default the six of :data:`SWARMS`.
     methods : sequence of str
-        Assignment methods (``planning.reconfigure.METHODS``); TPS at lam = 0.
+        Assignment methods (``planning.assignment.METHODS``); TPS at lam = 0.
     seed : int
         Seeds the failure sets.
     dt_log : float

@@ -5,7 +5,7 @@ only those changed, and the formation's travel speed raised with the deck's
 (``deck speed + TRAVEL_MARGIN``, ours) so that the swarm can catch the deck at
 all; everything else (the approach, the descent, the gains, the heave
 frequency, the sway) is the scenario's. Points are independent runs, spread
-over processes by ``simulation.compare.map_runs``.
+over processes by ``studies.pool.map_runs``.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from typing import Any
 
 from formflight.errors import ScenarioError
 from formflight.io.scenario import Scenario, load_scenario
-from formflight.simulation.compare import map_runs
+from formflight.studies.pool import map_runs
 
 SPEEDS = (0.0, 1.0, 2.0, 3.0)
 HEAVES = (0.0, 0.15, 0.3, 0.5)

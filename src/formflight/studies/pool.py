@@ -1,8 +1,8 @@
-"""Controller comparison over a scenario's cases (the thesis's Publication II study).
+"""The one process-pool runner of the studies: independent jobs over worker processes.
 
-Each (case, controller) pair is an independent run; with more than one pair
-and more than one core they run in separate processes (:func:`map_runs`, which
-landing-sweep uses too).
+Every study (controller comparison, landing sweep, reconfiguration benchmark
+...) hands its independent runs to :func:`map_runs`, so Ctrl-C, a failed job
+and the workers' signal handling behave the same for all of them.
 """
 
 from __future__ import annotations
@@ -14,57 +14,13 @@ import signal
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
-from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import TypeVar
 
-from formflight.io.scenario import load_scenario
-
-# Publication II: nominal swarm settling 44 % shorter with SMC-PD than LQR-I.
-THESIS_SMC_OVER_LQR = 0.56
 T = TypeVar("T")
 # The signals that end a run: Ctrl-C (to the whole process group) and kill (to one pid).
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 # How long an interrupted map_runs waits for its workers after SIGTERM before SIGKILL [s].
 WORKER_GRACE_S = 2.0
-
-
-@dataclass(frozen=True)
-class Run:
-    """One (case, controller) run and its metrics (``Metrics.to_dict()``)."""
-
-    case: str
-    controller: str
-    metrics: dict[str, Any]
-
-
-def _run_one(source: str, case: str, controller: str) -> Run:
-    from formflight.metrics import summarize
-    from formflight.simulation.run import run
-
-    result = run(load_scenario(source, case), controller=controller)
-    return Run(case, controller, summarize(result).to_dict())
-
-
-def compare(
-    source: str, controllers: list[str], cases: list[str], processes: int | None = None
-) -> list[Run]:
-    """Run every case with every controller; results in (case, controller) order.
-
-    Parameters
-    ----------
-    source : str
-        Built-in scenario name or file.
-    controllers, cases : list of str
-        Controller names (``lqr``, ``smc``) and case names (``nominal`` and the
-        file's ``[cases.NAME]``).
-    processes : int, optional
-        Worker processes; default one per core, up to the number of runs; 1 runs
-        everything in this process.
-    """
-    for case in cases:  # fail on a bad file or case name before any run starts
-        load_scenario(source, case)
-    jobs = [(source, case, ctrl) for case in cases for ctrl in controllers]
-    return map_runs(_run_one, jobs, processes)
 
 
 def map_runs(fn: Callable[..., T], jobs: list[tuple], processes: int | None = None) -> list[T]:
@@ -85,6 +41,8 @@ def map_runs(fn: Callable[..., T], jobs: list[tuple], processes: int | None = No
     # Fork: the workers inherit the imported, compiled code instead of loading it again.
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
     pool = None
+    # The pool's workers are the children that appear after this (see _end_workers).
+    before = set(mp.active_children())
     try:
         # The workers start (on the first submit) with the stop signals held, so
         # none arrives before _worker_start has set the worker's own handling;
@@ -103,7 +61,7 @@ def map_runs(fn: Callable[..., T], jobs: list[tuple], processes: int | None = No
     except BaseException:
         if pool is not None:
             with held_signals():  # a second Ctrl-C must not leave workers behind
-                _end_workers(pool)
+                _end_workers(pool, before)
         raise
     pool.shutdown()
     return results
@@ -136,10 +94,14 @@ def _worker_start() -> None:
         signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
 
 
-def _end_workers(pool: ProcessPoolExecutor) -> None:
-    """Stop ``pool`` without waiting for its jobs: SIGTERM, then SIGKILL after the grace."""
-    # Python 3.14 has pool.terminate_workers(); before it the processes are only here.
-    procs = list((getattr(pool, "_processes", None) or {}).values())
+def _end_workers(pool: ProcessPoolExecutor, before: set[mp.process.BaseProcess]) -> None:
+    """Stop ``pool`` without waiting for its jobs: SIGTERM, then SIGKILL after the grace.
+
+    Its workers are this process's children not in ``before`` (multiprocessing
+    lists every child it started, in any context); the executor offers no public
+    handle on them before Python 3.14's ``terminate_workers``.
+    """
+    procs = [p for p in mp.active_children() if p not in before]
     for p in procs:
         if p.is_alive():
             p.terminate()
@@ -151,13 +113,3 @@ def _end_workers(pool: ProcessPoolExecutor) -> None:
             p.kill()
             p.join()
     pool.shutdown(wait=True, cancel_futures=True)
-
-
-def settling_ratios(runs: list[Run], numerator: str = "smc", denominator: str = "lqr") -> dict:
-    """Per case, swarm settling time of ``numerator`` over ``denominator`` (None if undefined)."""
-    by = {(r.case, r.controller): r.metrics["swarm"]["settling_time_s"] for r in runs}
-    out: dict[str, float | None] = {}
-    for case in dict.fromkeys(r.case for r in runs):
-        a, b = by.get((case, numerator)), by.get((case, denominator))
-        out[case] = a / b if a is not None and b not in (None, 0.0) else None
-    return out
