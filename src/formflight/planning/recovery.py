@@ -35,7 +35,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from formflight.dynamics import layout as L
 from formflight.errors import InvalidArgumentError
-from formflight.planning.base import Inbox
+from formflight.planning.base import Inbox, PlannerBase
 from formflight.planning.detection import (
     DetectorSettings,
     FailureDetector,
@@ -144,7 +144,7 @@ def parse_move(event: Event, names: tuple[str, ...]) -> SlotMove:
     return SlotMove(event.drone, names.index(slot_from), names.index(slot_to), float(distance))
 
 
-class RecoveringPlanner:
+class RecoveringPlanner(PlannerBase):
     """A ``HierarchyPlanner`` that detects engine failures and reforms around them.
 
     Parameters

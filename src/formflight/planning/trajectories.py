@@ -34,7 +34,7 @@ import numpy as np
 
 from formflight.dynamics import layout as L
 from formflight.errors import FormflightError
-from formflight.planning.base import Inbox
+from formflight.planning.base import Inbox, PlannerBase
 from formflight.planning.transitions import synchronized_min_separation
 
 Profile = Literal["linear", "min_jerk"]
@@ -239,7 +239,7 @@ def sampled_min_separation(positions: np.ndarray) -> float:
     return float(np.linalg.norm(p[:, i] - p[:, j], axis=-1).min())
 
 
-class TrajectoryPlanner:
+class TrajectoryPlanner(PlannerBase):
     """Feeds a transition's positions as setpoints, one row per drone.
 
     Every drone computes its own row from the shared plan (the assignment

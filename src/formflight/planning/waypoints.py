@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from formflight.dynamics import layout as L
-from formflight.planning.base import Inbox
+from formflight.planning.base import Inbox, PlannerBase
 
 
-class WaypointPlanner:
+class WaypointPlanner(PlannerBase):
     """Setpoints from per-drone waypoint lists, held from each waypoint's time on.
 
     Parameters
