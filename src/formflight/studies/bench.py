@@ -14,7 +14,7 @@ import statistics
 import time
 from dataclasses import dataclass
 
-from formflight.io.scenario import Scenario, parse_scenario
+from formflight.io.scenario import Scenario, scenario_from_dict
 from formflight.simulation.run import run
 
 SIZES = (1, 10, 100, 1_000, 10_000)
@@ -38,19 +38,24 @@ class BenchResult:
 def grid_scenario(n: int, duration: float) -> Scenario:
     """n drones on a 2 m grid at 5 m, each stepping by (1, 1, 1) m at t = 0.2 s."""
     side = math.ceil(math.sqrt(n))
-    rows = []
+    drones = []
     for i in range(n):
         x, y = 2.0 * (i % side), 2.0 * (i // side)
-        rows.append(
-            f"[[drones.list]]\ninitial_position = [{x}, {y}, 5.0]\n"
-            f"waypoints = [{{ time = 0.2, position = [{x + 1}, {y + 1}, 6.0] }}]\n"
-        )
-    text = (
-        f'schema_version = 1\nname = "bench-{n}"\nduration = {duration}\n'
-        "[simulation]\ndt_physics = 0.001\ndt_control = 0.005\n"
-        "dt_planner = 0.05\ndt_log = 0.01\n" + "".join(rows)
-    )
-    return parse_scenario(text, f"<bench {n}>")
+        step = {"time": 0.2, "position": [x + 1, y + 1, 6.0]}
+        drones.append({"initial_position": [x, y, 5.0], "waypoints": [step]})
+    tables = {
+        "schema_version": 1,
+        "name": f"bench-{n}",
+        "duration": duration,
+        "simulation": {
+            "dt_physics": 0.001,
+            "dt_control": 0.005,
+            "dt_planner": 0.05,
+            "dt_log": 0.01,
+        },
+        "drones": {"list": drones},
+    }
+    return scenario_from_dict(tables, source=f"<bench {n}>")
 
 
 def compile_time() -> float:

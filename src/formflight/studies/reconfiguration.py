@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from formflight.io.scenario import Scenario, parse_scenario
+from formflight.io.scenario import Scenario, scenario_from_dict
 from formflight.metrics import energy, separation
 from formflight.planning.trajectories import (
     Separation,
@@ -66,23 +66,20 @@ def reconfiguration_scenario(
     """
     period = 0.05
     duration = math.ceil(duration / period - 1e-9) * period
-    head = [
-        "schema_version = 1",
-        f"name = {name!r}",
-        f"duration = {duration!r}",
-        f"seed = {seed}",
-        "[simulation]",
-        'plant = "nonlinear"',
-        f"dt_planner = {period}",
-        f"dt_log = {dt_log!r}",
-        "[controller]",
-        'type = "lqr"',
-    ]
     drones = [
-        f'[[drones.list]]\nid = "s{i}"\ninitial_position = [{x!r}, {y!r}, {z!r}]'
-        for i, (x, y, z) in enumerate(np.asarray(positions, dtype=float).tolist())
+        {"id": f"s{i}", "initial_position": xyz}
+        for i, xyz in enumerate(np.asarray(positions, dtype=float).tolist())
     ]
-    return parse_scenario("\n".join(head + drones) + "\n", f"<{name}>")
+    tables = {
+        "schema_version": 1,
+        "name": name,
+        "duration": duration,
+        "seed": seed,
+        "simulation": {"plant": "nonlinear", "dt_planner": period, "dt_log": dt_log},
+        "controller": {"type": "lqr"},
+        "drones": {"list": drones},
+    }
+    return scenario_from_dict(tables, source=f"<{name}>")
 
 
 @dataclass(frozen=True)
