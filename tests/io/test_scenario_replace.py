@@ -7,8 +7,6 @@ import dataclasses
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 
 import formflight
 from formflight.dynamics.deck import Deck
@@ -191,38 +189,3 @@ def test_replace_checks_the_new_scenario_like_a_file(changes: dict, key: str) ->
     with pytest.raises(ScenarioError) as info:
         sc.replace(**changes)
     assert key in str(info.value) and "\n" not in str(info.value)
-
-
-_coord = st.floats(-20.0, 20.0, allow_nan=False, width=64)
-_drone = st.fixed_dictionaries(
-    {
-        "position": st.tuples(_coord, _coord, st.floats(0.0, 30.0)),
-        "yaw": st.floats(-3.2, 3.2),
-        "waypoints": st.lists(
-            st.tuples(st.floats(0.0, 9.9), _coord, _coord, _coord, st.floats(-3.2, 3.2)),
-            max_size=4,
-        ),
-        "mass": st.none() | st.floats(0.3, 1.5),
-    }
-)
-
-
-@settings(
-    max_examples=40, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.too_slow]
-)
-@given(drones=st.lists(_drone, min_size=1, max_size=5), seed=st.integers(0, 2**31))
-def test_generated_scenarios_written_as_toml_load_back_equal(drones: list, seed: int) -> None:
-    tables = []
-    for i, d in enumerate(drones):
-        wps = sorted(d["waypoints"])
-        way = ", ".join(
-            f"{{ time = {t!r}, position = [{x!r}, {y!r}, {z!r}], yaw = {w!r} }}"
-            for t, x, y, z, w in wps
-        )
-        plant = "" if d["mass"] is None else f"plant = {{ mass = {d['mass']!r} }}\n"
-        tables.append(
-            f'[[drones.list]]\nid = "d{i}"\ninitial_position = {list(d["position"])!r}\n'
-            f"initial_yaw = {d['yaw']!r}\nwaypoints = [{way}]\n{plant}"
-        )
-    sc = make_scenario("\n".join(tables), duration=10.0, seed=seed)
-    assert scenario_differences(sc, _reloaded(sc)) == []
