@@ -30,7 +30,7 @@ from formflight.planning.assignment import (
     capt_separation_ok,
 )
 from formflight.planning.sinkhorn import barycentres, soft_correspondence
-from formflight.planning.tps import fit_tps, match_tps
+from formflight.planning.tps import fit_tps, fit_tps_reduced, match_tps
 from tests.processes import formflight
 
 
@@ -313,3 +313,19 @@ def test_problem_file_with_coincident_slots_or_huge_coordinates_is_rejected(
     assert "Traceback" not in res.stderr
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and words in lines[0], res.stderr
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_reduced_tps_refuses_centres_that_do_not_span_the_space(d):
+    # d + 1 centres on one line (2D) or d + 1 on one plane (3D) leave the affine
+    # part of the reduced fit undetermined; the full point set spans the space.
+    rng = np.random.default_rng(4)
+    source = rng.uniform(0.0, 10.0, (20, d))
+    flat = source[: d + 1].copy()
+    flat[:, -1] = 1.0  # all on y = 1 (2D) or z = 1 (3D)
+    with pytest.raises(AssignmentError, match=f"must span {d}D"):
+        fit_tps_reduced(source, source, flat)
+    # The same count of centres in general position fits, and reproduces an affine map.
+    affine = source @ np.diag(np.arange(1.0, d + 1.0)) + 0.5
+    warp = fit_tps_reduced(source, affine, source[: d + 1])
+    assert np.allclose(warp(source), affine, atol=1e-9)
