@@ -34,7 +34,7 @@ from formflight.io.controller import check_controller, design_controller
 from formflight.io.scenario import parse_scenario
 from formflight.io.schema import ControllerSpec, LQRSpec
 from formflight.simulation import run
-from tests.conftest import scenario_text
+from tests.conftest import Tables, make_scenario, scenario_text
 from tests.processes import formflight
 
 NI = 3
@@ -50,8 +50,8 @@ waypoints = [{ time = 0.1, position = [0.5, -0.5, 5.2] }]
 """
 
 
-def _lqr_table(design: str = "discrete", **entries: tuple[int, float]) -> str:
-    """A ``[controller.lqr]`` table: the defaults with some entries changed.
+def _lqr_table(design: str = "discrete", **entries: tuple[int, float]) -> Tables:
+    """``{"lqr": ...}``, a ``[controller.lqr]`` table: the defaults with some entries changed.
 
     ``entries`` maps a key to ``(index, value)``, or to ``(-1, value)`` for
     every entry of that key.
@@ -66,20 +66,21 @@ def _lqr_table(design: str = "discrete", **entries: tuple[int, float]) -> str:
             lists[key] = [v] * len(lists[key])
         else:
             lists[key][i] = v
-    body = "\n".join(f"{k} = [{', '.join(repr(float(x)) for x in v)}]" for k, v in lists.items())
-    return f'[controller.lqr]\ndesign = "{design}"\n{body}\n'
+    floats = {k: [float(x) for x in v] for k, v in lists.items()}
+    return {"lqr": {"design": design, **floats}}
 
 
-def _scenario(table: str, controller: str = "lqr"):
+def _scenario(table: Tables, controller: str = "lqr"):
     """A valid scenario given the controller table without the load-time design check
     (which would refuse it first: see the test of loading below)."""
-    sc = parse_scenario(scenario_text(DRONE, duration=0.5), "s.toml")
-    raw = tomllib.loads(f'[controller]\ntype = "{controller}"\n' + table)
-    return dataclasses.replace(sc, controller=ControllerSpec.model_validate(raw["controller"]))
+    sc = make_scenario(DRONE, source="s.toml", duration=0.5)
+    spec = ControllerSpec.model_validate({"type": controller, **table})
+    return dataclasses.replace(sc, controller=spec)
 
 
 def test_loading_a_file_with_an_unsolvable_table_is_refused_naming_the_file() -> None:
-    text = scenario_text(DRONE, duration=0.5, extra=_lqr_table("discrete", r=(0, 1e20)))
+    unsolvable = {"controller": _lqr_table("discrete", r=(0, 1e20))}
+    text = scenario_text(DRONE, duration=0.5, extra=unsolvable)
     with pytest.raises(ControllerDesignError) as err:
         parse_scenario(text, "s.toml")
     assert _one_line(err.value).startswith("s.toml: controller.lqr: the Riccati equation")
@@ -366,7 +367,7 @@ def test_smc_design_refuses_out_of_range_gains_naming_the_key(kwargs: dict, key:
 
 
 def test_smc_subnormal_boundary_layer_is_refused_from_the_file() -> None:
-    sc = _scenario("[controller.smc]\nbeta = [5e-324, 1.0, 1.0, 1.0]\n", "smc")
+    sc = _scenario({"smc": {"beta": [5e-324, 1.0, 1.0, 1.0]}}, "smc")
     with pytest.raises(ControllerDesignError) as err:
         check_controller(sc)
     assert _one_line(err.value).startswith("s.toml: controller.smc.beta[0]: ")
@@ -386,7 +387,7 @@ def test_smc_subnormal_boundary_layer_is_refused_from_the_file() -> None:
     ],
 )
 def test_extreme_valid_smc_gains_run_finite_or_are_refused_in_one_line(table: str) -> None:
-    sc = _scenario(f"[controller.smc]\n{table}\n", "smc")
+    sc = _scenario({"smc": tomllib.loads(table)}, "smc")
     try:
         check_controller(sc, ("smc",))
         result = run(sc)
@@ -439,7 +440,8 @@ def test_apply_refuses_arrays_of_the_wrong_shape() -> None:
 
 def test_cli_run_refuses_an_unsolvable_design_in_one_line(tmp_path: Path) -> None:
     path = tmp_path / "s.toml"
-    path.write_text(scenario_text(DRONE, duration=0.5, extra=_lqr_table(r=(0, 1e20))))
+    unsolvable = {"controller": _lqr_table(r=(0, 1e20))}
+    path.write_text(scenario_text(DRONE, duration=0.5, extra=unsolvable))
     out = tmp_path / "out"
     res = formflight("run", str(path), "--out", str(out))
     assert res.returncode == 2, res.stderr

@@ -7,30 +7,25 @@ import numpy as np
 from formflight.control.lqr import design_lqr_integral, zoh
 from formflight.dynamics import QuadParams, linearize
 from formflight.dynamics import layout as L
-from formflight.io.scenario import parse_scenario
+from formflight.io.scenario import Scenario
 from formflight.simulation import run
-from tests.conftest import scenario_text
+from tests.conftest import Tables, drone, make_scenario
 
-STEP = """
-[[drones.list]]
-id = "a"
-initial_position = [0.0, 0.0, 5.0]
-waypoints = [{ time = 0.0, position = [0.5, -0.3, 5.4] }]
-"""
+STEP = [drone("a", (0.0, 0.0, 5.0), (0.0, (0.5, -0.3, 5.4)))]
 
 
-def _linear(extra: str = "", duration: float = 3.0) -> str:
-    text = scenario_text(STEP, duration=duration, plant="linear", extra=extra)
-    return text.replace("dt_log = 0.01", "dt_log = 0.005")
+def _linear(extra: Tables | None = None, duration: float = 3.0) -> Scenario:
+    extra = {"simulation": {"dt_log": 0.005}, **(extra or {})}
+    return make_scenario(STEP, duration=duration, plant="linear", extra=extra)
 
 
 def test_nominal_linear_plant_follows_the_model_and_the_integrator_stays_idle() -> None:
     """On the plant the controller was designed for, the drone *is* the reference
     model, so the response equals the closed loop without integrator,
     x[k+1] = (A_d - B_d K_p) x[k] + B_d K_p x_hat, from an independent recursion."""
-    result = run(parse_scenario(_linear()))
+    result = run(_linear())
     p, dt = QuadParams(), 0.005
-    sc = parse_scenario(_linear())
+    sc = _linear()
     lqr = sc.controller.lqr
     gains = design_lqr_integral(
         p, np.concatenate([lqr.q_integral, lqr.q_state]), np.array(lqr.r), dt
@@ -48,30 +43,26 @@ def test_nominal_linear_plant_follows_the_model_and_the_integrator_stays_idle() 
 
 
 def test_integral_action_still_removes_a_mass_mismatch() -> None:
-    extra = "[mismatch]\nmass_scale = [1.3, 1.3]\n"
-    result = run(parse_scenario(_linear(extra, duration=12.0)))
+    extra = {"mismatch": {"mass_scale": [1.3, 1.3]}}
+    result = run(_linear(extra, duration=12.0))
     np.testing.assert_allclose(result.positions[-1, 0], [0.5, -0.3, 5.4], atol=2e-3)
 
 
-def _yawed(yaw: float) -> str:
+def _yawed(yaw: float) -> Scenario:
     c, s = np.cos(yaw), np.sin(yaw)
     gx, gy = c * 1.0 - s * 0.5, s * 1.0 + c * 0.5
-    drone = f"""
-    [[drones.list]]
-    id = "a"
-    initial_position = [0.0, 0.0, 5.0]
-    initial_yaw = {yaw}
-    waypoints = [{{ time = 0.2, position = [{gx}, {gy}, 5.3], yaw = {yaw} }}]
-    """
-    return scenario_text(drone, duration=4.0)
+    step = {"time": 0.2, "position": [float(gx), float(gy), 5.3], "yaw": yaw}
+    return make_scenario(
+        [drone("a", (0.0, 0.0, 5.0), initial_yaw=yaw, waypoints=[step])], duration=4.0
+    )
 
 
 def test_the_law_is_symmetric_under_yaw() -> None:
     """Eqs (1)-(6) are symmetric about the vertical: a step taken at heading psi is
     the step at heading 0 turned by psi. The heading-frame law keeps that symmetry."""
-    base = run(parse_scenario(_yawed(0.0))).positions[:, 0]
+    base = run(_yawed(0.0)).positions[:, 0]
     yaw = 0.7
-    turned = run(parse_scenario(_yawed(yaw))).positions[:, 0]
+    turned = run(_yawed(yaw)).positions[:, 0]
     c, s = np.cos(yaw), np.sin(yaw)
     rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     np.testing.assert_allclose(turned, base @ rot.T, atol=1e-6)

@@ -30,16 +30,15 @@ from formflight.dynamics.model import state_derivative
 from formflight.dynamics.params import QuadParams
 from formflight.errors import ScenarioError
 from formflight.io.controller import design_controller
-from formflight.io.scenario import parse_scenario
 from formflight.metrics.step import step_metrics
 from formflight.result import FLYING
 from formflight.simulation import run
 from tests.cli.test_cli import ff
-from tests.conftest import scenario_text
+from tests.conftest import Tables, make_scenario
 
 PARAMS = QuadParams()
 DT = 0.005
-SMC = '[controller]\ntype = "smc"\n'
+SMC: Tables = {"controller": {"type": "smc"}}
 
 
 # --- eq. (50) ----------------------------------------------------------------
@@ -204,15 +203,15 @@ def test_tilt_of_the_reference_is_limited() -> None:
 # --- closed loop on the nonlinear plant ---------------------------------------
 
 
-def _one_drone(goal: tuple[float, float, float], yaw: float = 0.0, plant: str = "") -> str:
-    return f"""
-    [[drones.list]]
-    id = "a"
-    initial_position = [0.0, 0.0, 5.0]
-    initial_yaw = {yaw}
-    waypoints = [{{ time = 0.5, position = [{goal[0]}, {goal[1]}, {goal[2]}], yaw = {yaw} }}]
-    {plant}
-    """
+def _one_drone(goal: tuple[float, float, float], yaw: float = 0.0) -> list[Tables]:
+    return [
+        {
+            "id": "a",
+            "initial_position": [0.0, 0.0, 5.0],
+            "initial_yaw": yaw,
+            "waypoints": [{"time": 0.5, "position": list(goal), "yaw": yaw}],
+        }
+    ]
 
 
 def _tilt(states: np.ndarray) -> np.ndarray:
@@ -220,20 +219,20 @@ def _tilt(states: np.ndarray) -> np.ndarray:
 
 
 def test_hover_is_held_to_the_millimetre() -> None:
-    noise = "[sensor_noise]\nposition = 0.001\nattitude = 0.001\nvelocity = 0.005\n"
+    noise = {"sensor_noise": {"position": 0.001, "attitude": 0.001, "velocity": 0.005}}
     drone = _one_drone((0.0, 0.0, 5.0), yaw=0.3)
-    for extra, tol in (("", 1e-9), (noise, 3e-3)):
-        res = run(parse_scenario(scenario_text(drone, duration=4.0, extra=SMC + extra)))
+    for extra, tol in (({}, 1e-9), (noise, 3e-3)):
+        res = run(make_scenario(drone, duration=4.0, extra={**SMC, **extra}))
         assert res.controller == "smc"
         dev = np.abs(res.positions[:, 0] - [0.0, 0.0, 5.0])
         assert dev.max() < tol, (extra, dev.max())
         assert np.all(res.status == FLYING)
 
 
-@pytest.mark.parametrize("lead", ["true", "false"])
-def test_one_metre_step_is_tracked_without_oscillation(lead: str) -> None:
-    extra = SMC + f"[controller.smc]\nlead = {lead}\n"
-    res = run(parse_scenario(scenario_text(_one_drone((1.0, 0.0, 5.0)), 8.0, extra=extra)))
+@pytest.mark.parametrize("lead", [True, False])
+def test_one_metre_step_is_tracked_without_oscillation(lead: bool) -> None:
+    extra = {"controller": {"type": "smc", "smc": {"lead": lead}}}
+    res = run(make_scenario(_one_drone((1.0, 0.0, 5.0)), duration=8.0, extra=extra))
     m = step_metrics(res.time, res.positions[:, 0], res.position_setpoints[:, 0])
     assert np.all(res.status == FLYING)
     assert np.linalg.norm(res.positions[-1, 0] - [1.0, 0.0, 5.0]) < 1e-3
@@ -243,11 +242,11 @@ def test_one_metre_step_is_tracked_without_oscillation(lead: str) -> None:
     assert np.abs(res.positions[:, 0, L.Z - L.X] - 5.0).max() < 0.02
 
 
-def test_diagonal_step_and_heavier_plant_are_tracked(step_drone: str) -> None:
+def test_diagonal_step_and_heavier_plant_are_tracked(step_drone: Tables) -> None:
     # Plant 20 % heavier than the controller's model: no integral action, so a
     # small altitude offset remains (docs/control.md), but no crash.
-    drone = step_drone + "plant = { mass = 0.96 }\n"
-    res = run(parse_scenario(scenario_text(drone, 8.0, extra=SMC)))
+    drone = {**step_drone, "plant": {"mass": 0.96}}
+    res = run(make_scenario([drone], duration=8.0, extra=SMC))
     assert np.all(res.status == FLYING)
     err = res.positions[-1, 0] - [1.0, -1.0, 5.5]
     assert np.linalg.norm(err[:2]) < 1e-3
@@ -260,8 +259,8 @@ def test_step_at_any_heading_is_the_same_step_turned() -> None:
     yaw 0.7 is the yaw-0 step turned by 0.7 (the outer loop's heading frame)."""
     yaw = 0.7
     c, s = math.cos(yaw), math.sin(yaw)
-    base = run(parse_scenario(scenario_text(_one_drone((1.0, 0.0, 5.0)), 4.0, extra=SMC)))
-    turned = run(parse_scenario(scenario_text(_one_drone((c, s, 5.0), yaw=yaw), 4.0, extra=SMC)))
+    base = run(make_scenario(_one_drone((1.0, 0.0, 5.0)), duration=4.0, extra=SMC))
+    turned = run(make_scenario(_one_drone((c, s, 5.0), yaw=yaw), duration=4.0, extra=SMC))
     p0 = base.positions[:, 0]
     p1 = turned.positions[:, 0]
     np.testing.assert_allclose(p1[:, 0], c * p0[:, 0] - s * p0[:, 1], atol=1e-6)
@@ -291,12 +290,19 @@ def test_apply_over_a_swarm_equals_rows() -> None:
 
 
 def test_scenario_gains_reach_the_design() -> None:
-    extra = SMC + (
-        "[controller.smc]\nkp = 5.0\nkd = 3.0\nlead = false\nlead_zero = 1.0\n"
-        "lead_pole = 2.0\nc = [1.0, 2.0, 3.0, 4.0]\nk = [5.0, 6.0, 7.0, 8.0]\n"
-        "beta = [0.1, 0.2, 0.3, 0.4]\nmax_tilt = 0.2\n"
-    )
-    sc = parse_scenario(scenario_text(_one_drone((0.0, 0.0, 5.0)), extra=extra))
+    smc = {
+        "kp": 5.0,
+        "kd": 3.0,
+        "lead": False,
+        "lead_zero": 1.0,
+        "lead_pole": 2.0,
+        "c": [1.0, 2.0, 3.0, 4.0],
+        "k": [5.0, 6.0, 7.0, 8.0],
+        "beta": [0.1, 0.2, 0.3, 0.4],
+        "max_tilt": 0.2,
+    }
+    extra = {"controller": {"type": "smc", "smc": smc}}
+    sc = make_scenario(_one_drone((0.0, 0.0, 5.0)), extra=extra)
     d = design_controller(sc.controller, sc.model, 0.01)
     assert isinstance(d, SMCPDGains)
     assert (d.kp, d.kd, d.lead, d.lead_zero, d.lead_pole, d.max_tilt, d.dt) == (
@@ -312,15 +318,15 @@ def test_scenario_gains_reach_the_design() -> None:
 @pytest.mark.parametrize(
     ("table", "words"),
     [
-        ("lead_zero = 9.0\nlead_pole = 3.0\n", ("controller.smc", "lead_zero")),
-        ("gain = 1.0\n", ("controller.smc.gain",)),
-        ("c = [1.0, 2.0]\n", ("controller.smc.c",)),
+        ({"lead_zero": 9.0, "lead_pole": 3.0}, ("controller.smc", "lead_zero")),
+        ({"gain": 1.0}, ("controller.smc.gain",)),
+        ({"c": [1.0, 2.0]}, ("controller.smc.c",)),
     ],
 )
-def test_bad_smc_tables_are_rejected(table: str, words: tuple[str, ...]) -> None:
-    text = scenario_text(_one_drone((0.0, 0.0, 5.0)), extra=SMC + "[controller.smc]\n" + table)
+def test_bad_smc_tables_are_rejected(table: Tables, words: tuple[str, ...]) -> None:
+    extra = {"controller": {"type": "smc", "smc": table}}
     with pytest.raises(ScenarioError) as err:
-        parse_scenario(text)
+        make_scenario(_one_drone((0.0, 0.0, 5.0)), extra=extra)
     for w in words:
         assert w in str(err.value)
 

@@ -8,9 +8,8 @@ import pytest
 from formflight.dynamics import layout as L
 from formflight.dynamics.mixer import allocate, mixer_matrix
 from formflight.dynamics.params import QuadParams
-from formflight.io.scenario import parse_scenario
 from formflight.simulation import run
-from tests.conftest import scenario_text
+from tests.conftest import drone, make_scenario
 
 KINDS = ("plus", "cross")
 OTHER = QuadParams(arm=0.27, k_mt=0.045, max_rotor_thrust=6.5)
@@ -123,15 +122,9 @@ def test_in_flight_the_angular_acceleration_is_the_rotor_thrusts_times_the_table
 ) -> None:
     # A step of the step_drone fixture (1 m in x, -1 m in y, 0.5 m up), logged
     # every 5 ms control period, so the log holds every held rotor thrust.
-    drone = """
-    [[drones.list]]
-    id = "a"
-    initial_position = [0.0, 0.0, 5.0]
-    waypoints = [{ time = 0.1, position = [1.0, -1.0, 5.5] }]
-    """
-    text = scenario_text(drone, duration=1.0).replace("dt_log = 0.01", "dt_log = 0.005")
-    text = text.replace('plant = "nonlinear"', f'plant = "nonlinear"\nmixer = "{kind}"')
-    res = run(parse_scenario(text))
+    step = drone("a", (0.0, 0.0, 5.0), (0.1, (1.0, -1.0, 5.5)))
+    extra = {"simulation": {"dt_log": 0.005, "mixer": kind}}
+    res = run(make_scenario([step], duration=1.0, extra=extra))
     dt = 0.005
     p = QuadParams()  # Table 1: l = 0.2 m, Jx = Jy = 1.8e-3, Jz = 1.5e-3 kg m^2
     # Moments by eq. (3) or (4) with l = 0.2 m from the delivered rotor thrusts.

@@ -171,16 +171,9 @@ def test_to_dict_is_json_ready():
 
 def test_the_scenarios_collision_distance_is_used() -> None:
     from formflight.simulation import run
-    from tests.conftest import make_scenario
+    from tests.conftest import drone, make_scenario
 
-    drones = """
-    [[drones.list]]
-    id = "a"
-    initial_position = [0.0, 0.0, 5.0]
-    [[drones.list]]
-    id = "b"
-    initial_position = [3.0, 0.0, 5.0]
-    """
+    drones = [drone("a", (0.0, 0.0, 5.0)), drone("b", (3.0, 0.0, 5.0))]
     default = summarize(run(make_scenario(drones, duration=0.5))).swarm
     wide = summarize(run(make_scenario(drones, duration=0.5, extra=WIDE))).swarm
     # Hovering 3 m apart: no collision at twice the 0.3 m radius, one at 5 m.
@@ -188,7 +181,4 @@ def test_the_scenarios_collision_distance_is_used() -> None:
     assert (wide.collision_distance_m, wide.collisions) == (5.0, 1)
 
 
-WIDE = """
-[metrics]
-collision_distance = 5.0
-"""
+WIDE = {"metrics": {"collision_distance": 5.0}}

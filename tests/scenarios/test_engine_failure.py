@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -15,7 +17,13 @@ from formflight.dynamics.model import state_derivative
 from formflight.dynamics.params import QuadParams
 from formflight.errors import ScenarioError
 from formflight.io import results
-from formflight.io.scenario import Scenario, builtin_text, load_scenario, parse_scenario
+from formflight.io.scenario import (
+    Scenario,
+    builtin_text,
+    load_scenario,
+    parse_scenario,
+    scenario_from_dict,
+)
 from formflight.metrics import summarize
 from formflight.metrics.failure import FORMATION_ERROR_THRESHOLD, failure_metrics
 from formflight.planning.recovery import FAILURE_DETECTED, SLOT_MOVE, parse_move
@@ -23,13 +31,11 @@ from formflight.result import CRASHED, SimResult
 from formflight.simulation import run
 
 
-def _detection_table() -> str:
-    """The engine-failure scenario's own [failure_detection] table, as TOML."""
+def _with_detection(name: str) -> dict[str, Any]:
+    """A built-in's tables with the engine-failure scenario's own [failure_detection] table."""
     spec = load_scenario("engine-failure").failure_detection
     assert spec is not None
-    return "\n[failure_detection]\n" + "".join(
-        f"{k} = {v!r}\n" for k, v in spec.model_dump().items()
-    )
+    return {**tomllib.loads(builtin_text(name)), "failure_detection": spec.model_dump()}
 
 
 # The reformation rule of docs/failures.md: the formation counts as reformed once its
@@ -141,8 +147,8 @@ def _expected_reformation_time(
 @pytest.mark.parametrize("controller", ["lqr", "smc"])
 @pytest.mark.parametrize("case", ["nominal", "mismatch", "disturbance"])
 def test_no_false_alarm_in_the_hierarchical_formation(case: str, controller: str) -> None:
-    text = builtin_text("hierarchical-formation") + _detection_table()
-    result = run(parse_scenario(text, "<test>", case), controller=controller)
+    tables = _with_detection("hierarchical-formation")
+    result = run(scenario_from_dict(tables, case, "<test>"), controller=controller)
     assert [e for e in result.events if e.kind in (FAILURE_DETECTED, SLOT_MOVE)] == []
     # Without an engine failure the metrics keep their fields.
     assert "detection_delay_s" not in summarize(result).to_dict()["swarm"]

@@ -9,36 +9,26 @@ import pytest
 
 from formflight.dynamics import layout as L
 from formflight.errors import DivergenceError
-from formflight.io.scenario import parse_scenario
 from formflight.result import CRASHED, FLYING, LANDED
 from formflight.simulation import run
-from tests.conftest import make_scenario, scenario_text
+from tests.conftest import Tables, drone, make_scenario
 
 G = 9.81
 
 
-def _drone(name: str, pos: tuple[float, float, float], goal: tuple[float, float, float]) -> str:
-    return f"""
-    [[drones.list]]
-    id = "{name}"
-    initial_position = [{pos[0]}, {pos[1]}, {pos[2]}]
-    waypoints = [{{ time = 0.3, position = [{goal[0]}, {goal[1]}, {goal[2]}] }}]
-    """
+def _drone(
+    name: str, pos: tuple[float, float, float], goal: tuple[float, float, float], **keys: object
+) -> list[Tables]:
+    return [drone(name, pos, (0.3, goal), **keys)]
 
 
 THREE = (
     _drone("a", (0.0, 0.0, 5.0), (1.0, 0.5, 6.0))
     + _drone("b", (5.0, 0.0, 3.0), (4.0, -1.0, 3.0))
-    + _drone("c", (0.0, 5.0, 4.0), (0.0, 5.0, 2.5))
-    + "    plant = { mass = 1.1 }\n"
+    + _drone("c", (0.0, 5.0, 4.0), (0.0, 5.0, 2.5), plant={"mass": 1.1})
 )
-
-
-def _fine(text: str) -> str:
-    """The scenario text with the controller and the log at the physics step, 1 ms."""
-    return text.replace("dt_control = 0.005", "dt_control = 0.001").replace(
-        "dt_log = 0.01", "dt_log = 0.001"
-    )
+# The controller and the log at the physics step, 1 ms.
+FINE = {"dt_control": 0.001, "dt_log": 0.001}
 
 
 def _eq5_world_velocity(states: np.ndarray) -> np.ndarray:
@@ -61,27 +51,23 @@ def _velocity_by_extrapolation(t: np.ndarray, p: np.ndarray, at: float) -> np.nd
     return np.array([np.polyval(np.polyder(np.polyfit(t - at, p[:, c], 3)), 0.0) for c in range(3)])
 
 
-def _all_rotors_fail(drone: str, time: float) -> str:
+def _all_rotors_fail(drone: str, time: float) -> list[Tables]:
     return _rotor_failures(drone, time, (1, 2, 3, 4))
 
 
 def test_batch_equals_single_runs() -> None:
     batch = run(make_scenario(THREE, duration=1.5))
-    blocks = THREE.split("    [[drones.list]]")[1:]
-    for i, block in enumerate(blocks):
-        single = run(make_scenario("    [[drones.list]]" + block, duration=1.5))
+    for i, one in enumerate(THREE):
+        single = run(make_scenario([one], duration=1.5))
         np.testing.assert_array_equal(single.states[:, 0], batch.states[:, i])
         np.testing.assert_array_equal(single.inputs[:, 0], batch.inputs[:, i])
 
 
 def test_same_seed_same_numbers_other_seed_other_numbers() -> None:
-    extra = """
-    [sensor_noise]
-    position = 0.01
-    attitude = 0.002
-    [mismatch]
-    mass_scale = [0.8, 1.3]
-    """
+    extra = {
+        "sensor_noise": {"position": 0.01, "attitude": 0.002},
+        "mismatch": {"mass_scale": [0.8, 1.3]},
+    }
     a = run(make_scenario(THREE, duration=1.0, seed=7, extra=extra))
     b = run(make_scenario(THREE, duration=1.0, seed=7, extra=extra))
     c = run(make_scenario(THREE, duration=1.0, seed=8, extra=extra))
@@ -101,8 +87,8 @@ def test_hover_holds_and_step_is_tracked() -> None:
 
 def test_free_fall_hits_the_ground_at_the_closed_form_speed() -> None:
     # All engines stop at t = 0.1 s at 2 m: a straight drop, v = sqrt(2 g h), t = sqrt(2 h / g).
-    drone = '[[drones.list]]\nid = "a"\ninitial_position = [0.0, 0.0, 2.0]\n'
-    res = run(parse_scenario(scenario_text(drone, duration=1.5) + _all_rotors_fail("a", 0.1)))
+    falling = [drone("a", (0.0, 0.0, 2.0))]
+    res = run(make_scenario(falling, duration=1.5, extra={"events": _all_rotors_fail("a", 0.1)}))
     assert res.status[0] == CRASHED
     assert res.touchdown_speed[0] == pytest.approx(math.sqrt(2 * G * 2.0), abs=G * 0.001)
     assert res.touchdown_time[0] == pytest.approx(0.1 + math.sqrt(2 * 2.0 / G), abs=0.0011)
@@ -114,23 +100,12 @@ def test_free_fall_hits_the_ground_at_the_closed_form_speed() -> None:
 
 def test_wind_step_and_gust_push_a_falling_drone_by_the_closed_form() -> None:
     # No thrust from t = 0, level attitude: the wind force is the only horizontal force.
-    drone = '[[drones.list]]\nid = "a"\ninitial_position = [0.0, 0.0, 50.0]\n'
-    wind = """
-    [[events]]
-    type = "wind"
-    start = 0.0
-    end = 10.0
-    force = [0.4, 0.0, 0.0]
-
-    [[events]]
-    type = "wind"
-    start = 0.2
-    end = 0.6
-    shape = "gust"
-    force = [0.0, -0.8, 0.0]
-    """
-    text = scenario_text(drone, duration=1.0, extra=wind) + _all_rotors_fail("a", 0.0)
-    res = run(parse_scenario(text))
+    winds = [
+        {"type": "wind", "start": 0.0, "end": 10.0, "force": [0.4, 0.0, 0.0]},
+        {"type": "wind", "start": 0.2, "end": 0.6, "shape": "gust", "force": [0.0, -0.8, 0.0]},
+    ]
+    extra = {"events": winds + _all_rotors_fail("a", 0.0)}
+    res = run(make_scenario([drone("a", (0.0, 0.0, 50.0))], duration=1.0, extra=extra))
     m, t = 0.8, res.time
     x = res.positions[:, 0, 0]
     np.testing.assert_allclose(x, 0.5 * 0.4 / m * t**2, atol=1e-9)
@@ -141,16 +116,9 @@ def test_wind_step_and_gust_push_a_falling_drone_by_the_closed_form() -> None:
 
 
 def test_soft_descent_lands() -> None:
-    drone = """
-    [[drones.list]]
-    id = "a"
-    initial_position = [0.0, 0.0, 0.6]
-    waypoints = [{ time = 0.5, position = [0.0, 0.0, 0.3] },
-                 { time = 2.0, position = [0.0, 0.0, -0.05] }]
-    """
+    descent = drone("a", (0.0, 0.0, 0.6), (0.5, (0.0, 0.0, 0.3)), (2.0, (0.0, 0.0, -0.05)))
     # Logged every control period, so the log holds every held thrust.
-    text = scenario_text(drone, duration=6.0).replace("dt_log = 0.01", "dt_log = 0.005")
-    res = run(parse_scenario(text))
+    res = run(make_scenario([descent], duration=6.0, extra={"simulation": {"dt_log": 0.005}}))
     assert res.status[0] == LANDED
     assert [e.kind for e in res.events] == ["touchdown"]
     # It goes straight down, level (no horizontal setpoint, no yaw), so eqs (1)
@@ -185,20 +153,17 @@ def test_a_drone_on_the_ground_rests_until_it_takes_off() -> None:
     assert res.positions[-1, 0, 2] == pytest.approx(1.0, abs=0.03)
 
 
-def _rotor_failures(drone: str, time: float, rotors: tuple[int, ...]) -> str:
-    return "".join(
-        f'\n[[events]]\ntype = "rotor_failure"\ntime = {time}\ndrone = "{drone}"\nrotor = {r}\n'
-        for r in rotors
-    )
+def _rotor_failures(drone: str, time: float, rotors: tuple[int, ...]) -> list[Tables]:
+    return [{"type": "rotor_failure", "time": time, "drone": drone, "rotor": r} for r in rotors]
 
 
 def test_divergence_stops_or_crashes_as_the_scenario_says() -> None:
     # Two neighbouring engines of a plus quad stop: it flips over.
-    drone = _drone("a", (0.0, 0.0, 5.0), (0.0, 0.0, 5.0))
-    fail = _rotor_failures("a", 0.2, (1, 2))
+    hover = _drone("a", (0.0, 0.0, 5.0), (0.0, 0.0, 5.0))
+    fail = {"events": _rotor_failures("a", 0.2, (1, 2))}
     with pytest.raises(DivergenceError, match=r"^flip.toml: drone a diverged at t = \d+\.\d{3} s"):
-        run(parse_scenario(scenario_text(drone, duration=3.0) + fail, "flip.toml"))
-    res = run(parse_scenario(scenario_text(drone, duration=3.0, on_divergence="crash") + fail))
+        run(make_scenario(hover, source="flip.toml", duration=3.0, extra=fail))
+    res = run(make_scenario(hover, duration=3.0, on_divergence="crash", extra=fail))
     assert res.status[0] == CRASHED
     assert [e.kind for e in res.events] == ["rotor_failure", "rotor_failure", "motor_cut", "crash"]
 
@@ -207,9 +172,9 @@ def test_a_drone_whose_motors_are_cut_falls_ballistically_to_the_ground() -> Non
     # Two engines out: it flips, the failsafe cuts the motors, and from then on
     # it is a point mass under gravity. Fit the parabola to two logged samples
     # after the cut and predict the impact time and speed from it.
-    drone = _drone("a", (0.0, 0.0, 5.0), (0.0, 0.0, 5.0))
-    fail = _rotor_failures("a", 0.2, (1, 2))
-    res = run(parse_scenario(scenario_text(drone, duration=3.0, on_divergence="crash") + fail))
+    hover = _drone("a", (0.0, 0.0, 5.0), (0.0, 0.0, 5.0))
+    fail = {"events": _rotor_failures("a", 0.2, (1, 2))}
+    res = run(make_scenario(hover, duration=3.0, on_divergence="crash", extra=fail))
     cut = next(e.time for e in res.events if e.kind == "motor_cut")
     after = np.flatnonzero(res.time > cut + 0.02)[:2]
     (t1, t2), (z1, z2) = res.time[after], res.positions[after, 0, 2]
@@ -228,11 +193,9 @@ def test_the_world_velocity_is_continuous_across_the_motor_cut() -> None:
     # The flip of the test above, logged at every 1 ms physics step. At the cut
     # the drone is far from level (pitch, roll and yaw all large), so the
     # velocity it falls with is the body velocity turned through all of eq. (5).
-    drone = _drone("a", (0.0, 0.0, 5.0), (0.0, 0.0, 5.0))
-    fail = _rotor_failures("a", 0.2, (1, 2))
-    res = run(
-        parse_scenario(_fine(scenario_text(drone, duration=1.0, on_divergence="crash") + fail))
-    )
+    hover = _drone("a", (0.0, 0.0, 5.0), (0.0, 0.0, 5.0))
+    extra = {"simulation": FINE, "events": _rotor_failures("a", 0.2, (1, 2))}
+    res = run(make_scenario(hover, duration=1.0, on_divergence="crash", extra=extra))
     assert [e.kind for e in res.events] == ["rotor_failure", "rotor_failure", "motor_cut"]
     rates = np.abs(res.states[:, 0, L.RATE_BODY]).sum(axis=1)
     j = int(np.flatnonzero(rates > 0.0)[-1])  # the last flying sample: the fall starts here
@@ -263,9 +226,9 @@ def test_one_engine_out_spins_and_falls() -> None:
     # With one engine gone the yaw torque cannot be balanced: the drone spins up
     # and sinks until it hits the ground hard, tilted and yawed: the contact
     # speed goes through the whole of eq. (5). Logged at every 1 ms physics step.
-    drone = _drone("a", (0.0, 0.0, 5.0), (0.0, 0.0, 5.0))
-    text = _fine(scenario_text(drone, duration=4.0) + _rotor_failures("a", 0.2, (1,)))
-    res = run(parse_scenario(text))
+    hover = _drone("a", (0.0, 0.0, 5.0), (0.0, 0.0, 5.0))
+    extra = {"simulation": FINE, "events": _rotor_failures("a", 0.2, (1,))}
+    res = run(make_scenario(hover, duration=4.0, extra=extra))
     assert res.status[0] == CRASHED
     assert [e.kind for e in res.events] == ["rotor_failure", "crash"]
     # The contact is the end of the step after the last logged flying sample.
@@ -290,7 +253,7 @@ def test_one_engine_out_spins_and_falls() -> None:
 
 
 def test_mismatched_plant_is_held_by_integral_action() -> None:
-    extra = "[mismatch]\nmass_scale = [1.5, 1.5]\ninertia_scale = [0.7, 0.7]\n"
+    extra = {"mismatch": {"mass_scale": [1.5, 1.5], "inertia_scale": [0.7, 0.7]}}
     res = run(
         make_scenario(_drone("a", (0.0, 0.0, 5.0), (0.5, 0.0, 5.0)), duration=10.0, extra=extra)
     )
@@ -309,7 +272,7 @@ def test_linear_plant_runs_and_tracks() -> None:
 
 
 def test_sensor_noise_reaches_the_controller() -> None:
-    extra = "[sensor_noise]\nposition = 0.02\n"
+    extra = {"sensor_noise": {"position": 0.02}}
     quiet = run(make_scenario(_drone("a", (0.0, 0.0, 5.0), (0.0, 0.0, 5.0)), duration=1.0))
     noisy = run(
         make_scenario(_drone("a", (0.0, 0.0, 5.0), (0.0, 0.0, 5.0)), duration=1.0, extra=extra)
