@@ -15,6 +15,32 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from formflight.errors import ScenarioError
 from formflight.io.validation import key_and_problem, plain_data
 
+# The spec objects a scenario can be built from in Python (``io.scenario.scenario_from_spec``),
+# one per table of the file.
+__all__ = [
+    "SCHEMA_VERSION",
+    "ControllerSpec",
+    "DeckSpec",
+    "DroneSpec",
+    "DronesSpec",
+    "EventSpec",
+    "FailureDetectionSpec",
+    "FormationSpec",
+    "LQRSpec",
+    "LandingSpec",
+    "MetricsSpec",
+    "MismatchSpec",
+    "NoiseSpec",
+    "OscillationSpec",
+    "RotorFailureSpec",
+    "SMCSpec",
+    "ScenarioSpec",
+    "SimulationSpec",
+    "VehicleSpec",
+    "WaypointSpec",
+    "WindSpec",
+]
+
 SCHEMA_VERSION = 1
 
 Positive = Annotated[float, Field(gt=0)]
