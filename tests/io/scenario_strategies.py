@@ -2,9 +2,10 @@
 
 Every draw is a valid scenario by construction: periods that divide each
 other, times inside the run, ground below every drone, a formation tree whose
-followers have no waypoints, events naming drones that exist, a deck far from
-the drones, gains inside the ranges the designs accept, and cases that keep
-all of that. What varies is every key a file can hold.
+followers have no waypoints (listed, or generated from a shape with some
+drones changed), events naming drones that exist, a deck far from the
+drones, gains inside the ranges the designs accept, and cases that keep all
+of that. What varies is every key a file can hold.
 """
 
 from __future__ import annotations
@@ -12,6 +13,12 @@ from __future__ import annotations
 from typing import Any
 
 from hypothesis import strategies as st
+
+from formflight.io import schema
+
+# Whether [formation] can generate the drones (shape = ..., docs/formations.md).
+GENERATES = hasattr(schema, "FormationTableSpec")
+SHAPES = ("line", "v", "grid", "ring", "hex", "cube", "shell")
 
 _DrawFn = Any
 
@@ -155,6 +162,35 @@ def _drones(
     return drones, ids
 
 
+def _generated(
+    draw: _DrawFn, duration: float, ground: float
+) -> tuple[dict[str, Any], dict[str, Any], list[str]]:
+    """A ``[formation]`` that generates its drones, the entries laid over some of them, and
+    the drones' ids (``d0`` the leader, then outwards: ``planning.formations``)."""
+    shape = draw(st.sampled_from(SHAPES))
+    count = draw(st.integers(1, 30))
+    table: dict[str, Any] = {"shape": shape, "count": count, "spacing": draw(_floats(0.5, 3.0))}
+    if count > 1 and draw(st.booleans()):
+        # Levels of the tree: the leader alone, then sizes that add up to the rest.
+        cuts = sorted(draw(st.sets(st.integers(1, count - 2), max_size=3))) if count > 2 else []
+        bounds = [0, *cuts, count - 1]
+        table["levels"] = [1, *(b - a for a, b in zip(bounds, bounds[1:], strict=False))]
+    else:
+        table["branching"] = draw(st.integers(1, 4))
+    _maybe(draw, table, "parent_rule", st.sampled_from(["breadth_first", "nearest"]))
+    stacked = shape in ("cube", "shell")  # their slots stand above one another
+    _maybe(draw, table, "start", st.sampled_from(["grid"] if stacked else ["below", "grid"]))
+    if draw(st.booleans()):
+        table["leader_start"] = [*_vec(draw, 2, -10.0, 10.0), ground + draw(_floats(0.0, 5.0))]
+    ids = [f"d{i}" for i in range(count)]
+    entries: list[dict[str, Any]] = []
+    if draw(st.booleans()):
+        entries.append({"id": "d0", "waypoints": _waypoints(draw, duration, ground)})
+    if count > 1 and draw(st.booleans()):
+        entries.append({"id": draw(st.sampled_from(ids[1:])), "plant": {"mass": 0.9}})
+    return table, {"list": entries}, ids
+
+
 def _events(draw: _DrawFn, duration: float, ids: list[str]) -> list[dict[str, Any]]:
     events: list[dict[str, Any]] = []
     for _ in range(draw(st.integers(0, 2))):
@@ -201,8 +237,13 @@ def scenario_tables(draw: _DrawFn) -> dict[str, Any]:
     """A valid scenario as a dict of a file's tables, with up to two ``cases``."""
     sim, duration = _periods(draw)
     ground = sim.get("ground_altitude", 0.0)
-    formation = draw(st.booleans())
-    drones, ids = _drones(draw, duration, ground, formation)
+    kind = draw(st.sampled_from(["free", "tree", "generated"] if GENERATES else ["free", "tree"]))
+    formation = kind != "free"
+    if kind == "generated":
+        generator, drones, ids = _generated(draw, duration, ground)
+    else:
+        generator = {}
+        drones, ids = _drones(draw, duration, ground, formation)
     tables: dict[str, Any] = {
         "schema_version": 1,
         "name": draw(st.text(min_size=1, max_size=12)),
@@ -227,7 +268,7 @@ def scenario_tables(draw: _DrawFn) -> dict[str, Any]:
         _maybe(draw, table, "coupling", st.sampled_from(["tight", "loose"]))
         _maybe(draw, table, "safe_distance", _floats(0.1, 2.0))
         _maybe(draw, table, "max_speed", _floats(0.1, 5.0))
-        tables["formation"] = table
+        tables["formation"] = {**table, **generator}
         if draw(st.booleans()):
             tables["failure_detection"] = {
                 "tilt": draw(_floats(0.1, 1.5)),
