@@ -8,9 +8,8 @@ entry overrides it. Errors are one line: ``FILE: KEY.PATH: problem``.
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -23,6 +22,7 @@ from formflight.dynamics.deck import Deck
 from formflight.dynamics.params import QuadParams
 from formflight.errors import FormflightError, ScenarioError
 from formflight.io.checks import before_end, check_scenario
+from formflight.io.formation import GeneratedDrone, drone_entries
 from formflight.io.schema import (
     ControllerSpec,
     DroneSpec,
@@ -417,21 +417,24 @@ def _plant(base: QuadParams, *layers: VehicleSpec | None) -> QuadParams:
 def _resolve(spec: ScenarioSpec, source: str) -> Scenario:
     sim = spec.simulation
     model = _plant(QuadParams(), spec.vehicle)
-    defaults = spec.drones.defaults
-    drones: list[DroneSetup] = []
-    for i, d in enumerate(spec.drones.list):
-        drones.append(_resolve_drone(source, i, defaults, d, model, spec.duration))
+    # The listed drones, or those [formation] generates with the listed ones laid over them.
+    entries, keys = drone_entries(spec, source)
+    defaults = spec.drones.defaults if spec.drones is not None else DroneSpec()
+    drones = [
+        _resolve_drone(source, i, defaults, d, model, spec.duration, keys[i])
+        for i, d in enumerate(entries)
+    ]
     ids = [d.id for d in drones]
     index: dict[str, int] = {}
     for i, name in enumerate(ids):
         if name in index:
             raise ScenarioError(
-                f"drone id {name!r} is used twice", source=source, key=f"drones.list[{i}].id"
+                f"drone id {name!r} is used twice", source=source, key=f"{keys[i]}.id"
             )
         index[name] = i
 
-    _check_formation(source, spec, drones, index)
-    deck = _deck(source, spec, drones)
+    _check_formation(source, spec, entries, keys, drones, index)
+    deck = _deck(source, spec, drones, keys)
     failures: list[RotorFailure] = []
     winds: list[Wind] = []
     for k, ev in enumerate(spec.events):
@@ -470,16 +473,18 @@ def _resolve(spec: ScenarioSpec, source: str) -> Scenario:
         drones=tuple(drones),
         rotor_failures=tuple(failures),
         winds=tuple(winds),
-        formation=spec.formation,
+        formation=None if spec.formation is None else spec.formation.flight(),
         failure_detection=spec.failure_detection,
         deck=deck,
         landing=spec.landing,
     )
-    check_scenario(sc)
+    check_scenario(sc, keys)
     return sc
 
 
-def _deck(source: str, spec: ScenarioSpec, drones: list[DroneSetup]) -> Deck | None:
+def _deck(
+    source: str, spec: ScenarioSpec, drones: list[DroneSetup], keys: list[str]
+) -> Deck | None:
     """The scenario's deck. Pads need one and must lie on it; landing needs a pad per
     drone, and each follower's offset equal to its pad's offset from its parent's."""
     d, landing = spec.deck, spec.landing is not None
@@ -487,7 +492,7 @@ def _deck(source: str, spec: ScenarioSpec, drones: list[DroneSetup]) -> Deck | N
         raise ScenarioError("needs a [deck] and a [formation] table", source=source, key="landing")
     pads = {drone.id: drone.pad for drone in drones}
     for i, drone in enumerate(drones):
-        key = f"drones.list[{i}]"
+        key = keys[i]
         if drone.pad is None:
             if landing:
                 raise ScenarioError("missing (landing needs one)", source=source, key=f"{key}.pad")
@@ -529,13 +534,18 @@ def _deck(source: str, spec: ScenarioSpec, drones: list[DroneSetup]) -> Deck | N
 
 
 def _check_formation(
-    source: str, spec: ScenarioSpec, drones: list[DroneSetup], index: dict[str, int]
+    source: str,
+    spec: ScenarioSpec,
+    entries: Sequence[DroneSpec | GeneratedDrone],
+    keys: list[str],
+    drones: list[DroneSetup],
+    index: dict[str, int],
 ) -> None:
     """A formation needs one leader, parents that exist, offsets, no cycles."""
     from formflight.planning.hierarchy import tree_from_drones
 
     for i, d in enumerate(drones):
-        key = f"drones.list[{i}]"
+        key = keys[i]
         if spec.formation is None:
             if d.parent is not None or d.offset is not None:
                 raise ScenarioError(
@@ -558,7 +568,7 @@ def _check_formation(
             raise ScenarioError(
                 "missing (a follower needs its offset)", source=source, key=f"{key}.offset"
             )
-        if spec.drones.list[i].waypoints is not None:
+        if entries[i].waypoints is not None:
             raise ScenarioError(
                 "a follower's setpoints come from its parent", source=source, key=f"{key}.waypoints"
             )
@@ -574,9 +584,15 @@ def _check_formation(
 
 
 def _resolve_drone(
-    source: str, i: int, defaults: DroneSpec, d: DroneSpec, model: QuadParams, duration: float
+    source: str,
+    i: int,
+    defaults: DroneSpec,
+    d: DroneSpec | GeneratedDrone,
+    model: QuadParams,
+    duration: float,
+    key: str | None = None,
 ) -> DroneSetup:
-    key = f"drones.list[{i}]"
+    key = key or f"drones.list[{i}]"
     parent = d.parent if d.parent is not None else defaults.parent
     pos = d.initial_position if d.initial_position is not None else defaults.initial_position
     if pos is None:
@@ -600,7 +616,7 @@ def _resolve_drone(
     else:
         times = np.zeros(1)
         sps = np.array([[*pos, yaw0]])
-    if not all(math.isfinite(v) for v in sps.ravel()):
+    if not np.isfinite(sps).all():
         raise ScenarioError("non-finite value", source=source, key=f"{key}.waypoints")
     initial = np.array(pos, dtype=float)
     for arr in (initial, times, sps):

@@ -10,7 +10,14 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from formflight.errors import ScenarioError
 from formflight.io.validation import key_and_problem, plain_data
@@ -233,18 +240,62 @@ class DroneSpec(_Strict):
 
 
 class DronesSpec(_Strict):
-    """``[drones]``: layered drone definitions."""
+    """``[drones]``: layered drone definitions.
+
+    ``list`` may be left out only where ``[formation]`` generates the drones;
+    its entries then override generated drones by id (``io.scenario``).
+    """
 
     defaults: DroneSpec = DroneSpec()
-    list: Annotated[list[DroneSpec], Field(min_length=1)]
+    list: Annotated[list[DroneSpec], Field(default_factory=list)]
 
 
 class FormationSpec(_Strict):
-    """``[formation]``: a leader-follower tree (drones name their ``parent`` and ``offset``)."""
+    """``[formation]`` as the simulator reads it: a leader-follower tree's flight settings."""
 
     coupling: Literal["tight", "loose"] = "tight"
     safe_distance: Positive = 0.8
     max_speed: Positive = 1.0
+
+
+# The most drones a [formation] may generate (ours): the run-size rule of io.checks judges
+# real runs; this only keeps a typo in `count` from allocating gigabytes first.
+MAX_GENERATED = 1_000_000
+# The shape families of planning.shapes (a test keeps the two lists equal).
+ShapeName = Literal["line", "v", "grid", "ring", "hex", "cube", "shell"]
+Name = Annotated[str, Field(min_length=1)]
+
+
+class FormationTableSpec(FormationSpec):
+    """``[formation]`` as written: the flight settings and, optionally, the keys that
+    generate the drones (``planning.formations``; ``docs/formations.md``).
+
+    Each key is checked here on its own; the rules between them (a shape or
+    slots, branching or levels, sizes that add up to ``count``) are the
+    generator's, checked when the scenario is resolved.
+    """
+
+    shape: ShapeName | None = None
+    slots: Annotated[list[Vec3], Field(min_length=1, max_length=MAX_GENERATED)] | None = None
+    count: Annotated[int, Field(ge=1, le=MAX_GENERATED)] | None = None
+    spacing: Annotated[float, Field(gt=0, le=MAX_COORDINATE)] | None = None
+    branching: Annotated[int, Field(ge=1)] | None = None
+    levels: Annotated[list[Annotated[int, Field(ge=1)]], Field(min_length=1)] | None = None
+    parent_rule: Literal["breadth_first", "nearest"] | None = None
+    level_names: Annotated[list[Name], Field(min_length=1)] | None = None
+    start: Literal["below", "grid"] | None = None
+    leader_start: Vec3 | None = None
+
+    @property
+    def generates(self) -> bool:
+        """Whether this table generates the drones (it names a shape or lists slots)."""
+        return self.shape is not None or self.slots is not None
+
+    def flight(self) -> FormationSpec:
+        """The flight settings alone, as a formation of listed drones has them."""
+        return FormationSpec.model_validate(
+            self.model_dump(include=set(FormationSpec.model_fields))
+        )
 
 
 class FailureDetectionSpec(_Strict):
@@ -343,9 +394,17 @@ class ScenarioSpec(_Strict):
     sensor_noise: NoiseSpec = NoiseSpec()
     mismatch: MismatchSpec = MismatchSpec()
     metrics: MetricsSpec = MetricsSpec()
-    formation: FormationSpec | None = None
+    formation: FormationTableSpec | None = None
     failure_detection: FailureDetectionSpec | None = None
     deck: DeckSpec | None = None
     landing: LandingSpec | None = None
-    drones: DronesSpec
+    drones: DronesSpec | None = None  # required unless [formation] generates the drones
     events: list[EventSpec] = []
+
+    @field_validator("formation", mode="before")
+    @classmethod
+    def _formation_table(cls, value: object) -> object:
+        # A resolved scenario's flight settings (a FormationSpec) stand for the table.
+        if isinstance(value, FormationSpec) and not isinstance(value, FormationTableSpec):
+            return value.model_dump()
+        return value
