@@ -1,19 +1,35 @@
 """formflight: distributed formation control of UAV swarms.
 
-The short tour::
+The front door: the functions and types a user needs, each the package's own
+object (``formflight.run`` is the ``run`` of ``simulation/run.py`` itself, so
+every option is there), imported on first use. ``import formflight`` loads neither numba
+nor the simulator; reading a result file (``formflight.load``) loads neither.
+The subpackages (``formflight.dynamics``, ``formflight.control``, ...) import
+on first access too.
 
-    import formflight
-    scenario = formflight.load_scenario("step-response")   # a built-in name or a path
-    result = formflight.run(scenario)                       # a SimResult
-    metrics = formflight.summarize(result)                  # per drone and swarm
-    formflight.save(result, "result.nc")
-    again = formflight.load("result.nc")
+Examples
+--------
+The short tour: a built-in scenario (or a file, or a dict), flown, measured,
+saved and read back.
+
+>>> import formflight
+>>> scenario = formflight.load_scenario("step-response").replace(duration=1.5)
+>>> result = formflight.run(scenario)
+>>> result.states.shape  # (time, drone, state), the state order of eq. (7)
+(151, 1, 12)
+>>> metrics = formflight.summarize(result)
+>>> metrics.swarm.collisions
+0
+>>> again = formflight.load(formflight.save(result, "result.nc"))
+>>> ds = again.to_xarray()  # labelled: ds["states"].sel(drone="d0", state="z")
+>>> float(ds["states"].sel(drone="d0", state="z").isel(time=0))
+5.0
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-from typing import TYPE_CHECKING
+import importlib
+from typing import TYPE_CHECKING, Any
 
 from formflight._cache import use_keyed_cache as _use_keyed_cache
 from formflight._version import __version__
@@ -22,45 +38,78 @@ from formflight._version import __version__
 # it, and that folder must be keyed by the sources it inlines (see _cache).
 _use_keyed_cache()
 
-if TYPE_CHECKING:
-    from formflight.io.scenario import Scenario
-    from formflight.metrics.summary import Metrics
-    from formflight.result import SimResult
+# Public name -> the module that defines it. Nothing here is imported until used.
+_OBJECTS = {
+    "run": "formflight.simulation.run",
+    "load_scenario": "formflight.io.scenario",
+    "scenario_from_dict": "formflight.io.scenario",
+    "Scenario": "formflight.io.scenario",
+    "generate_formation": "formflight.planning.formations",
+    "register_controller": "formflight.control.registry",
+    "controller_names": "formflight.control.registry",
+    "summarize": "formflight.metrics.summary",
+    "Metrics": "formflight.metrics.summary",
+    "save": "formflight.io.results",
+    "load": "formflight.io.results",
+    "SimResult": "formflight.result",
+    "Event": "formflight.result",
+    "STATUS_NAMES": "formflight.result",
+    "FormflightError": "formflight.errors",
+}
+_SUBPACKAGES = (
+    "control",
+    "dynamics",
+    "errors",
+    "io",
+    "metrics",
+    "planning",
+    "simulation",
+    "studies",
+    "viz",
+)
 
-__all__ = ["__version__", "load", "load_scenario", "run", "save", "summarize"]
+__all__ = [
+    "STATUS_NAMES",
+    "Event",
+    "FormflightError",
+    "Metrics",
+    "Scenario",
+    "SimResult",
+    "__version__",
+    "controller_names",
+    "generate_formation",
+    "load",
+    "load_scenario",
+    "register_controller",
+    "run",
+    "save",
+    "scenario_from_dict",
+    "summarize",
+]
+
+if TYPE_CHECKING:  # the names for type checkers and editors; at run time __getattr__
+    from formflight.control.registry import controller_names, register_controller
+    from formflight.errors import FormflightError
+    from formflight.io.results import load, save
+    from formflight.io.scenario import Scenario, load_scenario, scenario_from_dict
+    from formflight.metrics.summary import Metrics, summarize
+    from formflight.planning.formations import generate_formation
+    from formflight.result import STATUS_NAMES, Event, SimResult
+    from formflight.simulation.run import run
 
 
-# The functions import on first use, so `import formflight` stays light.
-def load_scenario(name_or_path: str | Path) -> Scenario:
-    """Read and validate a scenario file or built-in (see ``io.scenario.load_scenario``)."""
-    from formflight.io.scenario import load_scenario as _load_scenario
-
-    return _load_scenario(name_or_path)
-
-
-def run(scenario: Scenario, controller: str | None = None) -> SimResult:
-    """Simulate a scenario (see ``simulation.run``)."""
-    from formflight.simulation.run import run as _run
-
-    return _run(scenario, controller=controller)
+def __getattr__(name: str) -> Any:
+    """Import a public function, type or subpackage on first use (PEP 562)."""
+    if name in _OBJECTS:
+        value = getattr(importlib.import_module(_OBJECTS[name]), name)
+    elif name in _SUBPACKAGES:
+        value = importlib.import_module(f"formflight.{name}")
+    else:
+        raise AttributeError(f"module 'formflight' has no attribute {name!r}")
+    globals()[name] = value  # once imported, a plain attribute
+    return value
 
 
-def summarize(result: SimResult) -> Metrics:
-    """Per-drone and swarm metrics of a result (see ``metrics.summarize``)."""
-    from formflight.metrics.summary import summarize as _summarize
-
-    return _summarize(result)
-
-
-def save(result: SimResult, path: str | Path) -> Path:
-    """Write a result as netCDF, atomically (see ``io.results.save``)."""
-    from formflight.io.results import save as _save
-
-    return _save(result, path)
-
-
-def load(path: str | Path) -> SimResult:
-    """Read a result file (see ``io.results.load``)."""
-    from formflight.io.results import load as _load
-
-    return _load(path)
+def __dir__() -> list[str]:
+    """The public names and subpackages, not the module's own machinery."""
+    return sorted([*__all__, *_SUBPACKAGES])

@@ -8,6 +8,7 @@ here; numba freezes them as constants when it compiles.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -15,7 +16,9 @@ import numpy as np
 
 from formflight.dynamics import layout as L
 
-if TYPE_CHECKING:  # only the type: the plant parameters are data the result carries
+if TYPE_CHECKING:  # only the types: the plant parameters are data the result carries
+    import xarray as xr
+
     from formflight.dynamics.params import QuadParams
 
 # A drone's final status (``SimResult.status``). A FALLING drone's attitude ran
@@ -23,6 +26,11 @@ if TYPE_CHECKING:  # only the type: the plant parameters are data the result car
 # mass under gravity and wind until it hits.
 FLYING, LANDED, CRASHED, DIVERGED, FALLING = 0, 1, 2, 3, 4
 STATUS_NAMES = ("flying", "landed", "crashed", "diverged", "falling")
+
+# What a result's dataset, and so its file, says it is (``io.results`` checks it).
+FORMAT = "formflight-result"
+FORMAT_VERSION = 1
+SETPOINT_NAMES = ("x", "y", "z", "yaw")
 
 
 @dataclass(frozen=True)
@@ -133,3 +141,108 @@ class SimResult:
     def position_setpoints(self) -> np.ndarray:
         """Position setpoints ``(T, N, 3)`` [m], a view."""
         return self.setpoints[..., L.SP_X : L.SP_Z + 1]
+
+    def to_xarray(self) -> xr.Dataset:
+        """The result as an ``xarray.Dataset`` with named dimensions, units and flags.
+
+        The dataset ``io.results.save`` writes, so a saved file reads back as
+        this dataset: ``states (time, drone, state)``, ``setpoints``, ``inputs``,
+        ``rotor_thrusts``, each drone's outcome (``status``, ``touchdown_*``,
+        ``on_deck``) and ``plant (drone, param)``, the events along ``event``;
+        the scenario text, case, seed, controller and version as attributes.
+        ``status`` and ``on_deck`` are flag variables in the CF conventions'
+        manner: ``flag_values`` lists the codes and ``flag_meanings`` their
+        names, in the same order (``FLYING`` ... ``FALLING``, ``STATUS_NAMES``).
+
+        Returns
+        -------
+        xarray.Dataset
+            Text (ids, names, event kinds) as Python strings.
+
+        Examples
+        --------
+        >>> import formflight
+        >>> scenario = formflight.load_scenario("step-response").replace(duration=1.5)
+        >>> ds = formflight.run(scenario).to_xarray()
+        >>> float(ds["states"].sel(drone="d0", state="z").isel(time=0))  # starts at 5 m
+        5.0
+        >>> ds["status"].attrs["flag_meanings"]
+        'flying landed crashed diverged falling'
+        >>> ds["status"].attrs["flag_meanings"].split()[int(ds["status"].sel(drone="d0"))]
+        'flying'
+        """
+        import xarray as xr  # here: the compiled loop reads this module's codes
+
+        from formflight.dynamics.params import QuadParams
+
+        params = [f.name for f in dataclasses.fields(QuadParams)]
+        plant = np.array([[getattr(p, k) for k in params] for p in self.plant], dtype=float)
+        n, ev = self.n_drones, self.events
+        status_flags = {
+            "long_name": "final status of each drone",
+            "flag_values": np.arange(len(STATUS_NAMES), dtype=np.int32),
+            "flag_meanings": " ".join(STATUS_NAMES),
+        }
+        deck_flags = {
+            "long_name": "whether the drone came down on the deck",
+            "flag_values": np.array([0, 1], dtype=np.int8),
+            "flag_meanings": "not_on_deck on_deck",
+        }
+        on_deck = np.zeros(n, np.int8) if self.on_deck is None else self.on_deck.astype(np.int8)
+        return xr.Dataset(
+            {
+                "states": (("time", "drone", "state"), self.states, {"units": "see state_units"}),
+                "setpoints": (
+                    ("time", "drone", "setpoint"),
+                    self.setpoints,
+                    {"units": "m, m, m, rad"},
+                ),
+                "inputs": (("time", "drone", "input"), self.inputs, {"units": "N, N m, N m, N m"}),
+                "rotor_thrusts": (("time", "drone", "rotor"), self.rotor_thrusts, {"units": "N"}),
+                "status": (("drone",), self.status.astype(np.int32), status_flags),
+                "touchdown_time": (("drone",), self.touchdown_time, {"units": "s"}),
+                "touchdown_speed": (("drone",), self.touchdown_speed, {"units": "m/s"}),
+                "touchdown_horizontal_speed": (
+                    ("drone",),
+                    _or_nan(self.touchdown_horizontal_speed, (n,)),
+                    {"units": "m/s"},
+                ),
+                "touchdown_position": (
+                    ("drone", "xy"),
+                    _or_nan(self.touchdown_position, (n, 2)),
+                    {"units": "m", "frame": "deck centre on the deck, else world"},
+                ),
+                "on_deck": (("drone",), on_deck, deck_flags),
+                "plant": (("drone", "param"), plant.reshape(n, len(params))),
+                "event_time": (("event",), np.array([e.time for e in ev], float), {"units": "s"}),
+                "event_kind": (("event",), np.array([e.kind for e in ev], dtype=object)),
+                "event_drone": (("event",), np.array([e.drone for e in ev], dtype=np.int32)),
+                "event_detail": (("event",), np.array([e.detail for e in ev], dtype=object)),
+            },
+            coords={
+                "time": ("time", self.time, {"units": "s"}),
+                "drone": ("drone", np.array(self.drone_ids, dtype=object)),
+                "state": ("state", np.array(L.STATE_NAMES, dtype=object)),
+                "state_units": ("state", np.array(L.STATE_UNITS, dtype=object)),
+                "setpoint": ("setpoint", np.array(SETPOINT_NAMES, dtype=object)),
+                "input": ("input", np.array(L.INPUT_NAMES, dtype=object)),
+                "rotor": ("rotor", np.arange(1, L.N_ROTOR + 1, dtype=np.int32)),
+                "param": ("param", np.array(params, dtype=object)),
+            },
+            attrs={
+                "format": FORMAT,
+                "format_version": FORMAT_VERSION,
+                "scenario_name": self.scenario_name,
+                "case": self.case,
+                "step_time": np.nan if self.step_time is None else self.step_time,
+                "scenario_text": self.scenario_text,
+                "controller": self.controller,
+                "seed": self.seed,
+                "settling_band": self.settling_band,
+                "formflight_version": self.version,
+            },
+        )
+
+
+def _or_nan(values: np.ndarray | None, shape: tuple[int, ...]) -> np.ndarray:
+    return np.full(shape, np.nan) if values is None else np.asarray(values, dtype=float)

@@ -87,6 +87,17 @@ def register_controller(name: str, *, law: Any, design: DesignFunction) -> int:
     ------
     InvalidArgumentError
         A bad name, a built-in name, or a law that is not compiled by numba.
+
+    Examples
+    --------
+    The cascaded PID of ``control/pid.py`` registers itself this way on import;
+    registering it again keeps its kind code:
+
+    >>> import formflight
+    >>> from formflight.control import pid
+    >>> kind = formflight.register_controller("pid", law=pid.pid_row, design=pid.design_pid)
+    >>> kind == pid.kind_of("pid"), "pid" in formflight.controller_names()
+    (True, True)
     """
     if not isinstance(name, str) or not _NAME.fullmatch(name):
         raise InvalidArgumentError(
@@ -108,7 +119,19 @@ def register_controller(name: str, *, law: Any, design: DesignFunction) -> int:
 
 
 def controller_names() -> tuple[str, ...]:
-    """Every controller a scenario can select: the built-in ones, then the registered ones."""
+    """Every controller a scenario can select: the built-in ones, then the registered ones.
+
+    Returns
+    -------
+    tuple of str
+        ``"lqr"``, ``"smc"``, then the registered names in registration order.
+
+    Examples
+    --------
+    >>> import formflight
+    >>> formflight.controller_names()[:2]
+    ('lqr', 'smc')
+    """
     return (*BUILTIN, *_REGISTRY)
 
 

@@ -27,112 +27,90 @@ file has.
 from __future__ import annotations
 
 import dataclasses
-import os
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
-from formflight.dynamics import layout as L
+from formflight._atomic import atomic_path
 from formflight.dynamics.params import QuadParams
 from formflight.errors import ResultFileError
-from formflight.result import Event, SimResult
+from formflight.result import FORMAT, FORMAT_VERSION, Event, SimResult
 
-FORMAT = "formflight-result"
-FORMAT_VERSION = 1
+__all__ = ["FORMAT", "FORMAT_VERSION", "load", "save", "to_dataset"]
+
 _PARAMS = tuple(f.name for f in dataclasses.fields(QuadParams))
-_SETPOINT_NAMES = ("x", "y", "z", "yaw")
 
 
 def to_dataset(result: SimResult) -> xr.Dataset:
-    """The result as an ``xarray.Dataset`` with named dimensions and units."""
-    drone = list(result.drone_ids)
-    plant = np.array([[getattr(p, k) for k in _PARAMS] for p in result.plant])
-    ev = result.events
-    n = result.n_drones
-    ds = xr.Dataset(
-        {
-            "states": (("time", "drone", "state"), result.states, {"units": "see state_units"}),
-            "setpoints": (
-                ("time", "drone", "setpoint"),
-                result.setpoints,
-                {"units": "m, m, m, rad"},
-            ),
-            "inputs": (("time", "drone", "input"), result.inputs, {"units": "N, N m, N m, N m"}),
-            "rotor_thrusts": (("time", "drone", "rotor"), result.rotor_thrusts, {"units": "N"}),
-            "status": (("drone",), result.status.astype(np.int32)),
-            "touchdown_time": (("drone",), result.touchdown_time, {"units": "s"}),
-            "touchdown_speed": (("drone",), result.touchdown_speed, {"units": "m/s"}),
-            "touchdown_horizontal_speed": (
-                ("drone",),
-                _or_nan(result.touchdown_horizontal_speed, (n,)),
-                {"units": "m/s"},
-            ),
-            "touchdown_position": (
-                ("drone", "xy"),
-                _or_nan(result.touchdown_position, (n, 2)),
-                {"units": "m", "frame": "deck centre on the deck, else world"},
-            ),
-            "on_deck": (
-                ("drone",),
-                np.zeros(n, np.int8) if result.on_deck is None else result.on_deck.astype(np.int8),
-            ),
-            "plant": (("drone", "param"), plant),
-            "event_time": (("event",), np.array([e.time for e in ev], dtype=float), {"units": "s"}),
-            "event_kind": (("event",), np.array([e.kind for e in ev], dtype=object)),
-            "event_drone": (("event",), np.array([e.drone for e in ev], dtype=np.int32)),
-            "event_detail": (("event",), np.array([e.detail for e in ev], dtype=object)),
-        },
-        coords={
-            "time": ("time", result.time, {"units": "s"}),
-            "drone": ("drone", np.array(drone, dtype=object)),
-            "state": ("state", np.array(L.STATE_NAMES, dtype=object)),
-            "state_units": ("state", np.array(L.STATE_UNITS, dtype=object)),
-            "setpoint": ("setpoint", np.array(_SETPOINT_NAMES, dtype=object)),
-            "input": ("input", np.array(L.INPUT_NAMES, dtype=object)),
-            "rotor": ("rotor", np.arange(1, L.N_ROTOR + 1, dtype=np.int32)),
-            "param": ("param", np.array(_PARAMS, dtype=object)),
-        },
-        attrs={
-            "format": FORMAT,
-            "format_version": FORMAT_VERSION,
-            "scenario_name": result.scenario_name,
-            "case": result.case,
-            "step_time": np.nan if result.step_time is None else result.step_time,
-            "scenario_text": result.scenario_text,
-            "controller": result.controller,
-            "seed": result.seed,
-            "settling_band": result.settling_band,
-            "formflight_version": result.version,
-        },
-    )
-    return ds
+    """The dataset ``save`` writes: ``result.to_xarray()`` (one builder for both)."""
+    return result.to_xarray()
 
 
 def save(result: SimResult, path: str | Path) -> Path:
-    """Write ``result`` to the netCDF file ``path``, atomically; returns the path."""
+    """Write a result to a netCDF file, atomically (a temporary name, then renamed).
+
+    The file holds ``result.to_xarray()``; text is stored as fixed-width
+    characters (see the module docstring).
+
+    Parameters
+    ----------
+    result : SimResult
+        The run, from ``formflight.run`` or ``load``.
+    path : str or Path
+        The file to write (conventionally ``*.nc``); an existing file is replaced.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Examples
+    --------
+    >>> import formflight
+    >>> scenario = formflight.load_scenario("step-response").replace(duration=1.5)
+    >>> formflight.save(formflight.run(scenario), "result.nc")
+    PosixPath('result.nc')
+    """
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    ds = to_dataset(result)
+    ds = result.to_xarray()
     # "S1": fixed-width characters rather than variable-length strings (see
     # the module docstring for the HDF5 crash this avoids).
     encoding = {name: {"dtype": "S1"} for name, var in ds.variables.items() if _is_text(var)}
-    try:
+    with atomic_path(path) as tmp:
         ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
     return path
 
 
 def load(path: str | Path) -> SimResult:
     """Read a result file written by ``save``.
 
+    Needs neither numba nor the simulator. The file's bytes are opened in
+    memory, so no HDF5 handle the caller holds on ``path`` is disturbed.
+
+    Parameters
+    ----------
+    path : str or Path
+        A result file (``formflight run --out`` writes ``result.nc``).
+
+    Returns
+    -------
+    SimResult
+        Equal to the result saved, array for array.
+
     Raises
     ------
     ResultFileError
         The file is missing, unreadable or not a formflight result.
+
+    Examples
+    --------
+    >>> import formflight
+    >>> scenario = formflight.load_scenario("step-response").replace(duration=1.5)
+    >>> result = formflight.run(scenario)
+    >>> again = formflight.load(formflight.save(result, "result.nc"))
+    >>> again.drone_ids, again.states.shape, bool((again.states == result.states).all())
+    (('d0',), (151, 1, 12), True)
     """
     path = Path(path)
     if not path.is_file():
@@ -199,10 +177,6 @@ def _is_text(var: xr.Variable) -> bool:
 
 def _optional(ds: xr.Dataset, name: str) -> np.ndarray | None:
     return ds[name].values if name in ds else None
-
-
-def _or_nan(values: np.ndarray | None, shape: tuple[int, ...]) -> np.ndarray:
-    return np.full(shape, np.nan) if values is None else np.asarray(values, dtype=float)
 
 
 def _optional_float(value: object) -> float | None:

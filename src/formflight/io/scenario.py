@@ -187,13 +187,35 @@ def builtin_text(name: str) -> str:
 def load_scenario(name_or_path: str | Path, case: str | None = None) -> Scenario:
     """Read a scenario from a file path or a built-in name and validate it.
 
-    ``case`` picks one of the file's ``[cases.NAME]`` overlays (default the
-    nominal scenario, the file without overlays).
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A scenario file, or the name of a built-in (``formflight scenarios``
+        lists them).
+    case : str, optional
+        One of the file's ``[cases.NAME]`` overlays; default the nominal
+        scenario, the file without overlays.
+
+    Returns
+    -------
+    Scenario
+        Validated and resolved (every default filled in), ready for ``run``.
 
     Raises
     ------
     ScenarioError
         One line naming the file, the key path and the problem.
+
+    Examples
+    --------
+    >>> import formflight
+    >>> scenario = formflight.load_scenario("hierarchical-formation", case="mismatch")
+    >>> scenario.n_drones, scenario.case, scenario.cases
+    (10, 'mismatch', ('nominal', 'mismatch', 'disturbance'))
+    >>> formflight.load_scenario("no-such-scenario")
+    Traceback (most recent call last):
+    ...
+    formflight.errors.ScenarioError: no-such-scenario: no such file or built-in scenario
     """
     source = str(name_or_path)
     path = Path(source)

@@ -103,6 +103,19 @@ def summarize(result: SimResult, collision_distance: float | None = None) -> Met
     -------
     Metrics
         ``.swarm`` and ``.drones`` (in the order of ``result.drone_ids``).
+
+    Examples
+    --------
+    >>> import formflight
+    >>> scenario = formflight.load_scenario("step-response").replace(duration=4.0)
+    >>> result = formflight.run(scenario)
+    >>> metrics = formflight.summarize(result)
+    >>> metrics.drones[0].id, metrics.swarm.collisions
+    ('d0', 0)
+    >>> round(metrics.swarm.settling_time_s, 2)  # from the setpoint step at t = 1 s
+    2.58
+    >>> formflight.summarize(result, collision_distance=1.0).swarm.collision_distance_m
+    1.0
     """
     scenario = scenario_of(result)
     if collision_distance is None and scenario is not None:
