@@ -1,4 +1,4 @@
-"""``run(scenario) -> SimResult``: the multi-rate loop of DESIGN.md.
+"""``run(scenario) -> SimResult``: the multi-rate loop (docs/simulation.md).
 
 The planner runs in Python at ``dt_planner``; between its ticks the compiled
 ``kernel.advance`` runs the controller at ``dt_control`` and the RK4 plant at
@@ -93,10 +93,28 @@ def run(
     progress : callable(t, duration), optional
         Called after every planner period with the simulated time [s].
 
+    Returns
+    -------
+    SimResult
+        The logged trajectories (every ``dt_log``), each drone's outcome and
+        the events, with the scenario's text, seed and controller.
+
     Raises
     ------
     DivergenceError
         A drone diverged and ``simulation.on_divergence`` is ``"error"``.
+
+    Examples
+    --------
+    >>> import formflight
+    >>> scenario = formflight.load_scenario("step-response").replace(duration=1.5)
+    >>> result = formflight.run(scenario, controller="smc")
+    >>> result.controller, result.states.shape
+    ('smc', (151, 1, 12))
+    >>> ticks = []
+    >>> _ = formflight.run(scenario, progress=lambda t, duration: ticks.append(t))
+    >>> len(ticks), ticks[-1]  # one call per planner period (0.05 s)
+    (30, 1.5)
     """
     sim = scenario.simulation
     n = scenario.n_drones
