@@ -1,4 +1,4 @@
-"""Where the deck landing breaks: a sweep over deck speed and heave (issue 4's table).
+"""Where the deck landing breaks: a sweep over deck speed and heave (docs/landing.md).
 
 Each (plant, deck speed, heave amplitude) point is the landing scenario with
 only those changed, and the formation's travel speed raised with the deck's

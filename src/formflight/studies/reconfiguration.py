@@ -1,6 +1,7 @@
 """Fly a reconfiguration: survivors on straight-line transitions, LQR-I, nonlinear plant.
 
-Issue 6, item 3. :func:`reconfiguration_scenario` builds a leaderless swarm
+Part of Publication V's reconfiguration study (docs/reconfiguration.md).
+:func:`reconfiguration_scenario` builds a leaderless swarm
 scenario for the surviving drones; :func:`fly_transition` flies a
 :class:`~formflight.planning.trajectories.Transition` in it with
 :class:`~formflight.planning.trajectories.TrajectoryPlanner` and measures the

@@ -1,6 +1,6 @@
 """The reconfiguration benchmark of Publication V: swarms x failure sets x methods, flown.
 
-Issue 6, item 5. Six leaderless swarms (:data:`SWARMS`) each lose a seeded
+Six leaderless swarms (:data:`SWARMS`) each lose a seeded
 ``clustered`` and a ``scattered`` set of drones (:func:`failed_drones`); the
 survivors take the slots of the same shape regenerated for their number at
 the same spacing, centred on their centroid, by each method of
@@ -129,7 +129,7 @@ def instances(swarms: Sequence[Swarm] = SWARMS, seed: int = 0) -> list[Instance]
 
 @dataclass(frozen=True)
 class BenchmarkRow:
-    """One flown reconfiguration; the fields of issue 6, item 5.
+    """One flown reconfiguration: the planned and flown measures of docs/reconfiguration.md.
 
     ``total_distance_m`` and ``max_distance_m`` are the planned straight-line
     moves [m]; ``compute_time_s`` the wall time of the assignment [s]; the

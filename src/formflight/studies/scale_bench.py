@@ -1,6 +1,6 @@
 """Assignment at scale: wall and CPU time of ``assign`` on large random instances.
 
-Issue 6 sets the targets: ``distance`` and ``time`` under 1 s at n = 1,000 and
+The targets (ours): ``distance`` and ``time`` under 1 s at n = 1,000 and
 under 10 s at n = 5,000; ``tps`` under 2 s at n = 1,000. Instances are ours:
 n drones and m = n slots drawn independently and uniformly from a cube whose
 side grows with n so that the mean spacing stays about 2 m (side
@@ -23,7 +23,7 @@ from formflight.planning.assignment import assign, assignment_costs
 
 SIZES = (1_000, 5_000)
 SCALE_METHODS = ("distance", "time", "tps")
-# Issue 6, item 6: (method, n) -> seconds.
+# The targets of the module docstring: (method, n) -> seconds.
 TARGETS_S = {
     ("distance", 1_000): 1.0,
     ("distance", 5_000): 10.0,
