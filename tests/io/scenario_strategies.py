@@ -14,11 +14,7 @@ from typing import Any
 
 from hypothesis import strategies as st
 
-from formflight.io import schema
-
-# Whether [formation] can generate the drones (shape = ..., docs/formations.md).
-GENERATES = hasattr(schema, "FormationTableSpec")
-SHAPES = ("line", "v", "grid", "ring", "hex", "cube", "shell")
+from formflight.planning.shapes import SHAPES
 
 _DrawFn = Any
 
@@ -167,7 +163,7 @@ def _generated(
 ) -> tuple[dict[str, Any], dict[str, Any], list[str]]:
     """A ``[formation]`` that generates its drones, the entries laid over some of them, and
     the drones' ids (``d0`` the leader, then outwards: ``planning.formations``)."""
-    shape = draw(st.sampled_from(SHAPES))
+    shape = draw(st.sampled_from(sorted(SHAPES)))
     count = draw(st.integers(1, 30))
     table: dict[str, Any] = {"shape": shape, "count": count, "spacing": draw(_floats(0.5, 3.0))}
     if count > 1 and draw(st.booleans()):
@@ -237,7 +233,7 @@ def scenario_tables(draw: _DrawFn) -> dict[str, Any]:
     """A valid scenario as a dict of a file's tables, with up to two ``cases``."""
     sim, duration = _periods(draw)
     ground = sim.get("ground_altitude", 0.0)
-    kind = draw(st.sampled_from(["free", "tree", "generated"] if GENERATES else ["free", "tree"]))
+    kind = draw(st.sampled_from(["free", "tree", "generated"]))
     formation = kind != "free"
     if kind == "generated":
         generator, drones, ids = _generated(draw, duration, ground)

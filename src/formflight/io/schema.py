@@ -33,6 +33,7 @@ __all__ = [
     "EventSpec",
     "FailureDetectionSpec",
     "FormationSpec",
+    "FormationTableSpec",
     "LQRSpec",
     "LandingSpec",
     "MetricsSpec",
