@@ -15,13 +15,14 @@ from formflight.io.schema import LandingSpec
 from formflight.planning.landing import (
     LoopResponse,
     _Probe,
-    _probe_scenario,
     compensated_pad,
     descent_height,
     identify_response,
 )
 from formflight.result import LANDED
 from formflight.simulation import run
+from formflight.simulation.probe import probe_scenario
+from formflight.simulation.run import probe_simulator
 from tests.conftest import scenario_text
 
 SPEC = LandingSpec(approach_height=1.5, descent_time_constant=1.5, touchdown_speed=0.1)
@@ -57,7 +58,7 @@ def test_identified_ramp_lag_is_the_step_response_deficit(landing_scenario) -> N
     # between 1 and its unit step response (the final value theorem on
     # (1 - G(s)) / s^2): an independent route to the lag.
     deck = landing_scenario.deck
-    response = identify_response(landing_scenario, deck)
+    response = identify_response(probe_simulator(landing_scenario), deck)
     hover = np.array([0.0, 0.0, 5.0, 0.0])
     for axis, lag in ((L.SP_X, response.lag_xy), (L.SP_Z, response.lag_z)):
 
@@ -66,7 +67,7 @@ def test_identified_ramp_lag_is_the_step_response_deficit(landing_scenario) -> N
             sp[axis] += 1.0
             return sp
 
-        res = run(_probe_scenario(landing_scenario, 12.0), planner=_Probe(step))
+        res = run(probe_scenario(landing_scenario, 12.0), planner=_Probe(step))
         y = res.positions[:, 0, axis] - hover[axis]
         deficit = np.trapezoid(1.0 - y, res.time)
         # A ramp held over each planner period trails the ramp by half a period more.
@@ -76,7 +77,7 @@ def test_identified_ramp_lag_is_the_step_response_deficit(landing_scenario) -> N
 
 def test_the_inverted_response_makes_the_loop_follow_the_heave(landing_scenario) -> None:
     deck = landing_scenario.deck
-    response = identify_response(landing_scenario, deck)
+    response = identify_response(probe_simulator(landing_scenario), deck)
     w = 2.0 * math.pi * deck.heave_frequency
     hover = np.array([0.0, 0.0, 5.0, 0.0])
 
@@ -88,7 +89,7 @@ def test_the_inverted_response_makes_the_loop_follow_the_heave(landing_scenario)
 
     errors = []
     for f in (plain, compensated):
-        res = run(_probe_scenario(landing_scenario, 20.0), planner=_Probe(f))
+        res = run(probe_scenario(landing_scenario, 20.0), planner=_Probe(f))
         tail = res.time > 10.0
         wanted = deck.heave_amplitude * np.sin(w * res.time[tail])
         errors.append(np.abs(res.positions[tail, 0, 2] - 5.0 - wanted).max())

@@ -27,12 +27,12 @@ file has.
 from __future__ import annotations
 
 import dataclasses
-import os
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
+from formflight._atomic import atomic_path
 from formflight.dynamics.params import QuadParams
 from formflight.errors import ResultFileError
 from formflight.result import FORMAT, FORMAT_VERSION, Event, SimResult
@@ -73,17 +73,12 @@ def save(result: SimResult, path: str | Path) -> Path:
     PosixPath('result.nc')
     """
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     ds = result.to_xarray()
     # "S1": fixed-width characters rather than variable-length strings (see
     # the module docstring for the HDF5 crash this avoids).
     encoding = {name: {"dtype": "S1"} for name, var in ds.variables.items() if _is_text(var)}
-    try:
+    with atomic_path(path) as tmp:
         ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
     return path
 
 

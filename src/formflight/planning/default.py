@@ -6,9 +6,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from formflight.errors import InvalidArgumentError
 from formflight.planning.base import Planner
 from formflight.planning.hierarchy import HierarchyPlanner, tree_from_drones
-from formflight.planning.landing import landing_guidance
+from formflight.planning.landing import Simulate, landing_guidance
 from formflight.planning.recovery import recovering_planner
 from formflight.planning.waypoints import WaypointPlanner
 
@@ -16,8 +17,22 @@ if TYPE_CHECKING:  # io is above planning: only the type is needed here
     from formflight.io.scenario import Scenario
 
 
-def default_planner(scenario: Scenario, controller: str | None = None) -> Planner:
-    """The scenario's high-level controller: its formation tree, else the waypoint lists."""
+def default_planner(scenario: Scenario, simulate: Simulate | None = None) -> Planner:
+    """The scenario's high-level controller: its formation tree, else the waypoint lists.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    simulate : callable, optional
+        Flies the landing guidance's identification probes
+        (``planning.landing.Simulate``); needed only by a scenario with
+        ``[landing]`` and ``[deck]``. ``simulation.run`` passes
+        ``simulation.run.probe_simulator(scenario, controller)``.
+
+    Returns
+    -------
+    Planner
+    """
     waypoints = WaypointPlanner(
         [d.waypoint_times for d in scenario.drones],
         [d.waypoint_setpoints for d in scenario.drones],
@@ -29,7 +44,12 @@ def default_planner(scenario: Scenario, controller: str | None = None) -> Planne
     start = np.array([[*d.initial_position, d.initial_yaw] for d in scenario.drones])
     leader_planner: object = waypoints
     if scenario.landing is not None and scenario.deck is not None:
-        leader_planner = landing_guidance(scenario, tree.root, controller)
+        if simulate is None:
+            raise InvalidArgumentError(
+                "default_planner: simulate: the scenario lands on a deck, and its guidance "
+                "identifies the loop by simulation; pass simulation.run.probe_simulator(...)"
+            )
+        leader_planner = landing_guidance(scenario, tree.root, simulate)
     hierarchy = HierarchyPlanner(
         tree,
         leader_planner,

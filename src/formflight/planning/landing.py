@@ -25,7 +25,9 @@ Tracking a moving target with position setpoints alone lags. The deck's
 motion is a ramp plus sinusoids: the leader fits that family to the deck
 centre positions it has measured (``planning.deck_estimator``) and
 pre-compensates the fit with the closed loop's own response, identified by
-flying one drone of the same plant and controller (``LoopIdentifier``): the
+flying one drone of the same plant and controller (``LoopIdentifier``, with a
+``Simulate`` function its caller gives: the simulator sits above planning and
+builds those probe runs, ``simulation.probe``): the
 ramp is led by the loop's lag time, each sinusoid is scaled by ``1/|G(jw)|``
 and advanced by ``-arg G(jw)``. An integral of the measured pad error (gain
 ``integral_gain``) removes what the model misses.
@@ -33,7 +35,6 @@ and advanced by ``-arg G(jw)``. An integral of the measured pad error (gain
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -44,13 +45,18 @@ import numpy as np
 from formflight.dynamics import layout as L
 from formflight.dynamics.deck import DS_X, DS_Y, DS_Z, Deck
 from formflight.errors import ScenarioError
-from formflight.io.scenario import Scenario
-from formflight.io.schema import LandingSpec, MetricsSpec, MismatchSpec, NoiseSpec
-from formflight.planning.base import Inbox
+from formflight.planning.base import Inbox, Planner
 from formflight.planning.deck_estimator import DeckEstimator
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # io and the result are read here, never imported at run time
+    from formflight.io.scenario import Scenario
+    from formflight.io.schema import LandingSpec
     from formflight.result import SimResult
+
+# Flies one nominal drone of the scenario's plant and controller, hovering at
+# PROBE_HOVER clear of everything, for a duration [s] under a planner, and returns
+# the run (``simulation.run.probe_simulator`` makes one).
+Simulate = Callable[[float, Planner], "SimResult"]
 
 APPROACH, ALIGN, DESCEND = 0, 1, 2
 PHASE_NAMES = ("approach", "align", "descend")
@@ -59,7 +65,7 @@ PHASE_NAMES = ("approach", "align", "descend")
 _PROBE_AMPLITUDE = 0.1
 _PROBE_PERIODS, _FIT_PERIODS = 6, 3
 _RAMP_SPEED, _RAMP_TIME = 0.5, 10.0
-_HOVER = (0.0, 0.0, 5.0)
+PROBE_HOVER = (0.0, 0.0, 5.0)
 
 
 @dataclass(frozen=True)
@@ -92,53 +98,26 @@ class _Probe:
         return np.asarray(self._f(inbox.time), dtype=float).reshape(1, L.N_SETPOINT)
 
 
-def _probe_scenario(scenario: Scenario, duration: float) -> Scenario:
-    """One nominal drone of the scenario's plant and controller, hovering clear of everything."""
-    d = dataclasses.replace(
-        scenario.drones[0], initial_position=np.array(_HOVER), initial_yaw=0.0, parent=None,
-        offset=None, pad=None, waypoint_times=np.zeros(1),
-        waypoint_setpoints=np.array([[*_HOVER, 0.0]]),
-    )  # fmt: skip
-    step = scenario.simulation.dt_planner
-    return scenario.replace(
-        drones=(d,),
-        formation=None,
-        deck=None,
-        landing=None,
-        failure_detection=None,
-        rotor_failures=(),
-        winds=(),
-        noise=NoiseSpec(),
-        mismatch=MismatchSpec(),
-        metrics=MetricsSpec(),
-        duration=math.ceil(duration / step) * step,
-    )
-
-
 class LoopIdentifier:
     """Identifies one drone's closed loop by simulation, each probe flown once.
 
-    Flies one drone of the scenario's plant, controller and rates (nominal,
-    no noise): a ramp in x and in z for the lags, a sinusoid in y or z for the
-    gain at a frequency (least squares over the last periods). Gains are
-    cached by frequency rounded to 1 mHz.
+    ``simulate`` flies one drone of the scenario's plant, controller and rates
+    (nominal, no noise): a ramp in x and in z for the lags, a sinusoid in y or
+    z for the gain at a frequency (least squares over the last periods). Gains
+    are cached by frequency rounded to 1 mHz.
     """
 
-    def __init__(self, scenario: Scenario, controller: str | None = None) -> None:
-        self._scenario = scenario
-        self._controller = controller
+    def __init__(self, simulate: Simulate) -> None:
+        self._simulate = simulate
         self._gains: dict[tuple[int, float], complex] = {}
         self.lag_xy = self._ramp(L.SP_X)
         self.lag_z = self._ramp(L.SP_Z)
 
     def _fly(self, duration: float, setpoint: Callable[[float], np.ndarray]) -> SimResult:
-        from formflight.simulation.run import run  # here: the simulator imports planning
-
-        sc = _probe_scenario(self._scenario, duration)
-        return run(sc, self._controller, _Probe(setpoint))
+        return self._simulate(duration, _Probe(setpoint))
 
     def _ramp(self, axis: int) -> float:
-        hover = np.array([*_HOVER, 0.0])
+        hover = np.array([*PROBE_HOVER, 0.0])
 
         def f(t: float) -> np.ndarray:
             out = hover.copy()
@@ -147,7 +126,7 @@ class LoopIdentifier:
 
         res = self._fly(_RAMP_TIME, f)
         tail = res.time > _RAMP_TIME - 2.0
-        lag = _RAMP_SPEED * res.time[tail] + _HOVER[axis] - res.positions[tail, 0, axis]
+        lag = _RAMP_SPEED * res.time[tail] + PROBE_HOVER[axis] - res.positions[tail, 0, axis]
         return float(lag.mean() / _RAMP_SPEED)
 
     def gain(self, axis: int, frequency: float) -> complex:
@@ -158,7 +137,7 @@ class LoopIdentifier:
         if key in self._gains:
             return self._gains[key]
         w = 2.0 * math.pi * frequency
-        hover = np.array([*_HOVER, 0.0])
+        hover = np.array([*PROBE_HOVER, 0.0])
 
         def f(t: float) -> np.ndarray:
             out = hover.copy()
@@ -170,7 +149,7 @@ class LoopIdentifier:
         t = res.time
         tail = t > periods - _FIT_PERIODS / frequency
         basis = np.column_stack([np.sin(w * t[tail]), np.cos(w * t[tail]), np.ones(tail.sum())])
-        (a, b, _), *_ = np.linalg.lstsq(basis, res.positions[tail, 0, axis] - _HOVER[axis])
+        (a, b, _), *_ = np.linalg.lstsq(basis, res.positions[tail, 0, axis] - PROBE_HOVER[axis])
         self._gains[key] = complex(a, b) / _PROBE_AMPLITUDE
         return self._gains[key]
 
@@ -184,11 +163,9 @@ class LoopIdentifier:
         )
 
 
-def identify_response(
-    scenario: Scenario, deck: Deck, controller: str | None = None
-) -> LoopResponse:
+def identify_response(simulate: Simulate, deck: Deck) -> LoopResponse:
     """The closed loop's ramp lags and its gains at the deck's frequencies (``LoopIdentifier``)."""
-    return LoopIdentifier(scenario, controller).response(deck)
+    return LoopIdentifier(simulate).response(deck)
 
 
 def compensated_pad(deck: Deck, response: LoopResponse, t: float) -> np.ndarray:
@@ -364,10 +341,12 @@ class LandingGuidance:
         return out
 
 
-def landing_guidance(
-    scenario: Scenario, leader: int, controller: str | None = None
-) -> LandingGuidance:
-    """The scenario's landing guidance for its leader, with the loop response identified."""
+def landing_guidance(scenario: Scenario, leader: int, simulate: Simulate) -> LandingGuidance:
+    """The scenario's landing guidance for its leader, with the loop response identified.
+
+    ``simulate`` flies the identification probes (``Simulate``); the simulator
+    passes ``simulation.run.probe_simulator(scenario, controller)``.
+    """
     if scenario.deck is None or scenario.landing is None:
         raise ScenarioError(
             "landing guidance needs [deck] and [landing] tables",
@@ -377,7 +356,7 @@ def landing_guidance(
     pads = np.array([d.pad for d in scenario.drones])  # the loader checks each has one
     return LandingGuidance(
         scenario.deck,
-        LoopIdentifier(scenario, controller),
+        LoopIdentifier(simulate),
         scenario.landing,
         leader,
         pads,

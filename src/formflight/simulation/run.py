@@ -22,8 +22,10 @@ from formflight.io.controller import design_controller
 from formflight.io.scenario import Scenario
 from formflight.planning.base import Inbox, Planner
 from formflight.planning.default import default_planner
+from formflight.planning.landing import Simulate
 from formflight.result import DIVERGED, FLYING, LANDED, Event, SimResult
 from formflight.simulation import kernel as K
+from formflight.simulation.probe import probe_scenario
 
 Progress = Callable[[float, float], None]
 
@@ -50,6 +52,19 @@ def mismatched_plants(scenario: Scenario, rng: np.random.Generator) -> tuple[Qua
             )
         )
     return tuple(plants)
+
+
+def probe_simulator(scenario: Scenario, controller: str | None = None) -> Simulate:
+    """The landing guidance's probe flights: one drone of ``scenario`` under ``controller``.
+
+    Returns ``simulate(duration, planner)``, which runs ``probe_scenario`` for
+    ``duration`` [s] under ``planner`` (``planning.landing.Simulate``).
+    """
+
+    def simulate(duration: float, planner: Planner) -> SimResult:
+        return run(probe_scenario(scenario, duration), controller, planner)
+
+    return simulate
 
 
 def _wind_tables(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -126,7 +141,7 @@ def run(
         scenario.controller, scenario.model, sim.dt_control, controller, scenario.source
     )
     if planner is None:
-        planner = default_planner(scenario, controller)
+        planner = default_planner(scenario, probe_simulator(scenario, controller))
 
     state = np.zeros((n, L.N_STATE))
     for i, d in enumerate(scenario.drones):
