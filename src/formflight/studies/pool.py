@@ -7,18 +7,17 @@ and the workers' signal handling behave the same for all of them.
 
 from __future__ import annotations
 
-import contextlib
 import multiprocessing as mp
 import os
 import signal
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 from typing import TypeVar
 
+from formflight._atomic import STOP_SIGNALS, held_signals
+
 T = TypeVar("T")
-# The signals that end a run: Ctrl-C (to the whole process group) and kill (to one pid).
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 # How long an interrupted map_runs waits for its workers after SIGTERM before SIGKILL [s].
 WORKER_GRACE_S = 2.0
 
@@ -65,23 +64,6 @@ def map_runs(fn: Callable[..., T], jobs: list[tuple], processes: int | None = No
         raise
     pool.shutdown()
     return results
-
-
-@contextlib.contextmanager
-def held_signals() -> Iterator[None]:
-    """Hold SIGINT and SIGTERM in this thread for the block; one that came is raised after it.
-
-    For a few steps that must happen together or not at all (two renames, a
-    fork); threads started inside inherit the mask and keep the signals held.
-    """
-    if not hasattr(signal, "pthread_sigmask"):  # Windows
-        yield
-        return
-    before = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, before)
 
 
 def _worker_start() -> None:

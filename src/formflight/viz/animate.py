@@ -7,7 +7,6 @@ matplotlib already depends on). Kept cheap: a small figure, at most
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -18,6 +17,7 @@ from matplotlib.animation import AbstractMovieWriter, FFMpegWriter, PillowWriter
 from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
+from formflight._atomic import atomic_path
 from formflight.errors import FormflightError
 from formflight.result import SimResult
 from formflight.viz.figures import drone_colours, new_figure
@@ -125,8 +125,7 @@ def animate_result(
 
     writer = FFMpegWriter(fps=fps, bitrate=900) if suffix == ".mp4" else PillowWriter(fps=fps)
     # The temporary name keeps the suffix: the writers pick the format from it.
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{suffix}")
-    try:
+    with atomic_path(path) as tmp:
         # Not writer.saving(): its finish() would encode the frames so far even when
         # interrupted. Our own loop, not FuncAnimation: it would draw each frame once more.
         with mpl.rc_context({"savefig.bbox": None}):
@@ -139,9 +138,6 @@ def animate_result(
                 _abandon(writer)
                 raise
             writer.finish()
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path
 
 

@@ -6,7 +6,6 @@ through pyplot: no global figure registry, no GUI backend, nothing to close.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +16,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
+from formflight._atomic import atomic_path
 from formflight.viz.runinfo import RunInfo
 
 # One colour and label per event kind, the same on every time axis.
@@ -76,11 +76,6 @@ def mark_events(ax: Axes, info: RunInfo, drone_ids: tuple[str, ...]) -> list[Lin
 
 def save_png(fig: Figure, path: Path) -> Path:
     """Write ``fig`` as PNG to ``path`` through a temporary name, so no half file is seen."""
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.png")
-    try:
+    with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=DPI)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
     return path

@@ -15,8 +15,6 @@ from __future__ import annotations
 
 import contextlib
 import html
-import os
-import shutil
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -25,11 +23,11 @@ from typing import Any
 
 import numpy as np
 
+from formflight._atomic import discard, replace_together, temporary_name
 from formflight.io.scenario import builtin_names, load_scenario
 from formflight.metrics import summarize
 from formflight.result import SimResult
 from formflight.studies.compare import THESIS_SMC_OVER_LQR, Run, settling_ratios
-from formflight.studies.pool import held_signals
 from formflight.viz.animate import animate_result, default_suffix
 from formflight.viz.figures import save_png
 from formflight.viz.plots import plot_result
@@ -382,21 +380,17 @@ def staged_folder(out: str | Path) -> Iterator[Path]:
     out = Path(out)
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
-    stage = out / f".staged.{os.getpid()}.part"
+    stage = temporary_name(out / "staged", "part")
     complete = False
     try:
         stage.mkdir()
         yield stage
-        with held_signals():  # all or nothing: a stop waits for these renames
-            entries = sorted(stage.iterdir(), key=lambda p: p.name == "index.html")
-            for entry in entries:
-                target = out / entry.name
-                if entry.is_dir() and target.is_dir() and not target.is_symlink():
-                    shutil.rmtree(target)
-                os.replace(entry, target)
+        # All or nothing: a stop waits for these renames.
+        entries = sorted(stage.iterdir(), key=lambda p: p.name == "index.html")
+        replace_together([(entry, out / entry.name) for entry in entries])
         complete = True
     finally:
-        shutil.rmtree(stage, ignore_errors=True)
+        discard(stage)
         if created and not complete and not any(out.iterdir()):
             out.rmdir()
 
