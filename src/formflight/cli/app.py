@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import json
-import os
 import sys
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from formflight.cli.common import PICTURE_PANEL, RUN_PANEL, STUDY_PANEL, err, fmt, out, write_run
 from formflight.errors import FormflightError
 
 app = typer.Typer(
@@ -21,12 +20,9 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-# Tables are wide: give them 120 columns when the output is not a terminal.
-out = Console(width=None if sys.stdout.isatty() else 120)
-err = Console(stderr=True)
 
 
-@app.command()
+@app.command(rich_help_panel=RUN_PANEL)
 def scenarios() -> None:
     """List the built-in scenarios, one line each."""
     from formflight.io.scenario import builtin_names, load_scenario
@@ -35,7 +31,7 @@ def scenarios() -> None:
         sys.stdout.write(f"{name:26s} {load_scenario(name).description}\n")
 
 
-@app.command()
+@app.command(rich_help_panel=RUN_PANEL)
 def show(name: str) -> None:
     """Print a built-in scenario's TOML, to copy and edit."""
     from formflight.io.scenario import builtin_text
@@ -43,7 +39,7 @@ def show(name: str) -> None:
     sys.stdout.write(builtin_text(name))
 
 
-@app.command()
+@app.command(rich_help_panel=RUN_PANEL)
 def validate(file: str) -> None:
     """Check a scenario file (or built-in name) and say what it holds."""
     from formflight.io.scenario import load_scenario
@@ -59,7 +55,7 @@ def validate(file: str) -> None:
     )
 
 
-@app.command("run")
+@app.command("run", rich_help_panel=RUN_PANEL)
 def run_command(
     scenario: Annotated[str, typer.Argument(help="Built-in name or scenario file.")],
     controller: Annotated[
@@ -92,7 +88,7 @@ def run_command(
         "metrics": metrics,
     }
     if out_dir is not None:
-        _write_run(out_dir, result, json.dumps(summary, indent=2) + "\n")
+        write_run(out_dir, result, json.dumps(summary, indent=2) + "\n")
     if as_json:
         sys.stdout.write(json.dumps(summary) + "\n")
         return
@@ -101,7 +97,7 @@ def run_command(
         out.print(f"wrote {out_dir / 'result.nc'} and {out_dir / 'metrics.json'}", markup=False)
 
 
-@app.command("compare")
+@app.command("compare", rich_help_panel=STUDY_PANEL)
 def compare_command(
     scenario: Annotated[str, typer.Argument(help="Built-in name or scenario file.")],
     controllers: Annotated[str, typer.Option(help="Comma-separated controllers.")] = "lqr,smc",
@@ -155,7 +151,7 @@ def compare_command(
         )
 
 
-@app.command("reconfigure")
+@app.command("reconfigure", rich_help_panel=RUN_PANEL)
 def reconfigure_command(
     problem: Annotated[Path, typer.Argument(help="Problem file: positions, slots, failed.")],
     method: Annotated[str, typer.Option(help="distance, time, capt or tps.")] = "distance",
@@ -215,7 +211,7 @@ def reconfigure_command(
     out.print(f"capt_condition_holds: {summary['capt_condition_holds']}", markup=False)
 
 
-@app.command("reconfigure-benchmark")
+@app.command("reconfigure-benchmark", rich_help_panel=STUDY_PANEL)
 def reconfigure_benchmark_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     quick: Annotated[bool, typer.Option(help="Two small swarms instead of six.")] = False,
@@ -227,7 +223,7 @@ def reconfigure_benchmark_command(
     reconfigure_benchmark(out, as_json, quick, seed)
 
 
-@app.command("landing-sweep")
+@app.command("landing-sweep", rich_help_panel=STUDY_PANEL)
 def landing_sweep_command(
     scenario: Annotated[str, typer.Argument(help="Built-in name or scenario file.")] = (
         "moving-platform-landing"
@@ -246,7 +242,7 @@ def landing_sweep_command(
     landing_sweep(out, scenario, speeds, heaves, plants, processes, as_json)
 
 
-@app.command("reconfigure-scale")
+@app.command("reconfigure-scale", rich_help_panel=STUDY_PANEL)
 def reconfigure_scale_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     sizes: Annotated[str, typer.Option(help="Comma-separated numbers of drones.")] = "1000,5000",
@@ -261,7 +257,7 @@ def reconfigure_scale_command(
     reconfigure_scale(out, err, as_json, sizes, methods, dims, repeats, seed)
 
 
-@app.command("bench")
+@app.command("bench", rich_help_panel=STUDY_PANEL)
 def bench_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     sizes: Annotated[
@@ -312,9 +308,9 @@ def bench_command(
 from formflight.cli import report as _report  # noqa: E402
 from formflight.cli import viz as _viz  # noqa: E402
 
-app.command("plot")(_viz.plot_command)
-app.command("animate")(_viz.animate_command)
-app.command("report")(_report.report_command)
+app.command("plot", rich_help_panel=PICTURE_PANEL)(_viz.plot_command)
+app.command("animate", rich_help_panel=PICTURE_PANEL)(_viz.animate_command)
+app.command("report", rich_help_panel=PICTURE_PANEL)(_report.report_command)
 
 
 def _threads() -> int:
@@ -339,37 +335,6 @@ def _with_progress(sc: Any, controller: str | None, run: Any) -> Any:
     ) as bar:
         task = bar.add_task("sim", total=sc.duration)
         return run(sc, controller=controller, progress=lambda t, d: bar.update(task, completed=t))
-
-
-def _write_run(out_dir: Path, result: Any, metrics_text: str) -> None:
-    """``out_dir/result.nc`` and ``metrics.json``, both or neither (a stop leaves the old pair)."""
-    from formflight.io.results import save
-    from formflight.studies.pool import held_signals
-
-    out_dir.mkdir(parents=True, exist_ok=True)
-    staged = {
-        out_dir / name: out_dir / f".{name}.{os.getpid()}.part"
-        for name in ("result.nc", "metrics.json")
-    }
-    nc, js = staged.values()
-    try:
-        save(result, nc)
-        js.write_text(metrics_text)
-        with held_signals():  # the two renames together: no new result.nc with an old metrics.json
-            for final, part in staged.items():
-                os.replace(part, final)
-    finally:
-        for part in staged.values():
-            part.unlink(missing_ok=True)
-
-
-def fmt(v: Any) -> str:
-    """A table cell: '-' for None, 3 significant digits for a float."""
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return f"{v:.3g}"
-    return str(v)
 
 
 def _print_metrics(summary: dict[str, Any]) -> None:

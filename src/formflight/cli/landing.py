@@ -9,7 +9,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from formflight.cli.app import fmt
+from formflight.cli.common import fmt, number_list
 from formflight.errors import FormflightError
 from formflight.studies import landing_sweep as ls
 
@@ -24,18 +24,6 @@ COLUMNS = {
     "min_separation_m": "min sep [m]",
     "collisions": "collisions",
 }
-
-
-def _floats(option: str, text: str) -> tuple[float, ...]:
-    try:
-        values = tuple(float(v) for v in text.split(",") if v.strip())
-    except ValueError:
-        raise FormflightError(
-            f"{option}: {text!r} is not a comma-separated list of numbers"
-        ) from None
-    if not values or any(v < 0 for v in values):
-        raise FormflightError(f"{option}: give one or more numbers >= 0, got {text!r}")
-    return values
 
 
 def landing_sweep(
@@ -55,7 +43,11 @@ def landing_sweep(
             f"--plants: {','.join(bad) or plants!r}: choose from linear, nonlinear"
         )
     rows = ls.landing_sweep(
-        scenario, _floats("--speeds", speeds), _floats("--heaves", heaves), plant_list, processes
+        scenario,
+        tuple(number_list("--speeds", speeds, float, 0.0)),
+        tuple(number_list("--heaves", heaves, float, 0.0)),
+        plant_list,
+        processes,
     )
     if as_json:
         sys.stdout.write(json.dumps({"scenario": scenario, "results": rows}) + "\n")

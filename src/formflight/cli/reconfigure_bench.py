@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import json
 import sys
-from typing import Any
 
 from rich import box
 from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from formflight.cli.common import fmt
 from formflight.studies import reconfigure_bench as rb
 
 COLUMNS = {
@@ -53,7 +53,7 @@ def reconfigure_benchmark(out: Console, as_json: bool, quick: bool, seed: int) -
     for r in rows:
         d = r.to_dict()
         d["compute_time_s"] = r.compute_time_s * 1e3
-        table.add_row(*(_fmt(d[k]) for k in COLUMNS))
+        table.add_row(*(fmt(d[k], whole_from=100) for k in COLUMNS))
     out.print(table)
     planned = min(run.plan.planned_min_separation_m for run in runs)
     capt = sum(run.plan.capt_condition_holds for run in runs if run.row.method == "capt")
@@ -83,11 +83,3 @@ def reconfigure_benchmark(out: Console, as_json: bool, quick: bool, seed: int) -
     for f in found:
         find_table.add_row(escape(f.finding), "yes" if f.holds else "no", escape(f.evidence))
     out.print(find_table)
-
-
-def _fmt(v: Any) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return f"{v:.0f}" if abs(v) >= 100 else f"{v:.3g}"
-    return str(v)

@@ -9,18 +9,9 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from formflight.cli.common import number_list
 from formflight.errors import FormflightError
 from formflight.studies import scale_bench as sb
-
-
-def _int_list(text: str, option: str) -> list[int]:
-    try:
-        values = [int(s) for s in text.split(",") if s.strip()]
-    except ValueError:
-        raise FormflightError(f"{option}: not a list of integers: {text!r}") from None
-    if not values or min(values) < 1:
-        raise FormflightError(f"{option}: values must be positive integers: {text!r}")
-    return values
 
 
 def reconfigure_scale(
@@ -34,7 +25,7 @@ def reconfigure_scale(
     seed: int,
 ) -> None:
     """Time each method at each size and print the medians against issue 6's targets."""
-    ns = _int_list(sizes, "--sizes")
+    ns = number_list("--sizes", sizes, int, 1)
     chosen = [m.strip() for m in methods.split(",") if m.strip()]
     bad = [m for m in chosen if m not in sb.SCALE_METHODS]
     if bad or not chosen:

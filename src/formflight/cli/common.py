@@ -1,0 +1,70 @@
+"""What the commands share: the two consoles, the table cell format, list options, saving a run."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar
+
+from rich.console import Console
+
+from formflight.errors import FormflightError
+
+# Tables are wide: give them 120 columns when the output is not a terminal.
+out = Console(width=None if sys.stdout.isatty() else 120)
+err = Console(stderr=True)
+
+N = TypeVar("N", int, float)
+
+# The help panels ``formflight --help`` groups the commands under.
+RUN_PANEL = "Run and inspect"
+STUDY_PANEL = "Studies and benchmarks"
+PICTURE_PANEL = "Plots and report"
+
+
+def fmt(v: Any, whole_from: float | None = None) -> str:
+    """A table cell: '-' for None, 3 significant digits for a float.
+
+    A float of magnitude ``whole_from`` or more is printed whole (``1234``, not ``1.23e+03``).
+    """
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        if whole_from is not None and abs(v) >= whole_from:
+            return f"{v:.0f}"
+        return f"{v:.3g}"
+    return str(v)
+
+
+def number_list(option: str, text: str, kind: Callable[[str], N], least: N) -> list[N]:
+    """A comma-separated option (``--sizes 100,1000``) as numbers, each at least ``least``.
+
+    Raises
+    ------
+    FormflightError
+        ``option: ...`` for an empty list, a word that is not a number of
+        ``kind``, or a value below ``least``.
+    """
+    name = "integers" if kind is int else "numbers"
+    try:
+        values = [kind(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise FormflightError(
+            f"{option}: {text!r} is not a comma-separated list of {name}"
+        ) from None
+    if not values or min(values) < least:
+        raise FormflightError(f"{option}: give one or more {name} >= {least}, got {text!r}")
+    return values
+
+
+def write_run(out_dir: Path, result: Any, metrics_text: str) -> None:
+    """``out_dir/result.nc`` and ``metrics.json``, both or neither (a stop leaves the old pair)."""
+    from formflight._atomic import atomic_paths
+    from formflight.io.results import save
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    # Renamed together: no new result.nc beside an old metrics.json.
+    with atomic_paths(out_dir / "result.nc", out_dir / "metrics.json") as (nc, js):
+        save(result, nc)
+        js.write_text(metrics_text)
