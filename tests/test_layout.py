@@ -1,5 +1,5 @@
 """The package layout: no import cycle between formflight's packages, and every import
-goes down the layers of docs/architecture.md.
+goes down the layers (``LAYERS`` below; docs/testing.md describes the check).
 
 The graph is read from the sources by ``ast``, not by importing them: each
 ``import formflight.x`` and ``from formflight.x import y``, at any depth
