@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import tomllib
+from pathlib import Path
 from typing import get_args
 
 import numpy as np
@@ -14,6 +15,7 @@ from formflight.io.formation import formation_drones
 from formflight.io.scenario import builtin_text, load_scenario, parse_scenario
 from formflight.io.schema import ShapeName
 from formflight.planning import shapes
+from formflight.planning.hierarchy import tree_from_drones
 from tests.io.scenario_equal import scenario_differences
 
 THESIS_SLOTS = [
@@ -134,9 +136,11 @@ def test_a_generated_scenario_written_as_a_file_loads_back_equal() -> None:
     assert scenario_differences(sc, again) == []
 
 
-def test_ten_thousand_generated_drones_resolve_into_one_tree() -> None:
-    sc = _load(GRID.replace("count = 9", "count = 10000").replace("branching = 4", "branching = 8"))
+def test_the_ten_thousand_drone_example_resolves_into_one_tree() -> None:
+    sc = load_scenario(Path(__file__).parents[2] / "examples" / "swarm-10000.toml")
     assert sc.n_drones == 10_000
+    depth = tree_from_drones(sc.drones).depth()
+    assert np.bincount(depth).tolist() == [1, 8, 64, 512, 4096, 5319]
     assert len({d.id for d in sc.drones}) == 10_000
     assert sum(d.parent is None for d in sc.drones) == 1
 
