@@ -54,7 +54,8 @@ def number_list(option: str, text: str, kind: Callable[[str], N], least: N) -> l
             f"{option}: {text!r} is not a comma-separated list of {name}"
         ) from None
     if not values or min(values) < least:
-        raise FormflightError(f"{option}: give one or more {name} >= {least}, got {text!r}")
+        bound = f"positive {name}" if kind is int and least == 1 else f"{name} >= {least}"
+        raise FormflightError(f"{option}: give one or more {bound}, got {text!r}")
     return values
 
 
