@@ -10,7 +10,7 @@ import pytest
 from formflight.dynamics import layout as L
 from formflight.dynamics.deck import Deck
 from formflight.errors import ScenarioError
-from formflight.io.scenario import load_scenario, parse_scenario
+from formflight.io.scenario import load_scenario, scenario_from_dict
 from formflight.io.schema import LandingSpec
 from formflight.planning.landing import (
     LoopResponse,
@@ -23,7 +23,7 @@ from formflight.result import LANDED
 from formflight.simulation import run
 from formflight.simulation.probe import probe_scenario
 from formflight.simulation.run import probe_simulator
-from tests.conftest import scenario_text
+from tests.conftest import Tables, scenario_tables
 
 SPEC = LandingSpec(approach_height=1.5, descent_time_constant=1.5, touchdown_speed=0.1)
 
@@ -96,32 +96,24 @@ def test_the_inverted_response_makes_the_loop_follow_the_heave(landing_scenario)
     assert errors[1] < 0.05 * deck.heave_amplitude < errors[0]
 
 
-def _one_drone(speed: float, heave: float) -> str:
-    return scenario_text(
-        """
-        [[drones.list]]
-        id = "a"
-        pad = [0.0, 0.0]
-        initial_position = [0.0, 0.0, 0.0]
-        """,
-        duration=20.0,
-        plant="linear",
-        extra=f"""
-        [deck]
-        position = [4.0, 0.0, 0.5]
-        velocity = [{speed}, 0.0]
-        heave = {{ amplitude = {heave}, frequency = 0.3 }}
-        [landing]
-        [formation]
-        coupling = "loose"
-        max_speed = 2.5
-        """,
-    )
+def _one_drone(speed: float, heave: float) -> Tables:
+    """One drone on the ground with its pad at the centre of a deck 4 m ahead, to land on."""
+    pad_drone = {"id": "a", "pad": [0.0, 0.0], "initial_position": [0.0, 0.0, 0.0]}
+    extra = {
+        "deck": {
+            "position": [4.0, 0.0, 0.5],
+            "velocity": [speed, 0.0],
+            "heave": {"amplitude": heave, "frequency": 0.3},
+        },
+        "landing": {},
+        "formation": {"coupling": "loose", "max_speed": 2.5},
+    }
+    return scenario_tables([pad_drone], duration=20.0, plant="linear", extra=extra)
 
 
 @pytest.mark.parametrize(("speed", "heave"), [(0.0, 0.0), (1.0, 0.15)])
 def test_a_single_drone_lands_softly_on_its_pad(speed: float, heave: float) -> None:
-    sc = parse_scenario(_one_drone(speed, heave), "<test>")
+    sc = scenario_from_dict(_one_drone(speed, heave), source="<test>")
     res = run(sc)
     assert res.status[0] == LANDED and bool(res.on_deck[0])
     assert res.touchdown_position is not None and res.touchdown_horizontal_speed is not None
@@ -137,29 +129,32 @@ def test_a_single_drone_lands_softly_on_its_pad(speed: float, heave: float) -> N
 
 
 @pytest.mark.parametrize(
-    ("change", "message"),
+    ("pad", "message"),
     [
-        ("pad = [0.0, 2.5]", "lies off the"),
-        ("", "pad: missing"),
+        ([0.0, 2.5], "lies off the"),
+        (None, "pad: missing"),
     ],
 )
-def test_pads_are_checked(change: str, message: str) -> None:
-    text = _one_drone(1.0, 0.0).replace("pad = [0.0, 0.0]", change)
+def test_pads_are_checked(pad: list[float] | None, message: str) -> None:
+    tables = _one_drone(1.0, 0.0)
+    (drone,) = tables["drones"]["list"]
+    if pad is None:
+        del drone["pad"]
+    else:
+        drone["pad"] = pad
     with pytest.raises(ScenarioError, match=message):
-        parse_scenario(text, "<test>")
+        scenario_from_dict(tables, source="<test>")
 
 
 def test_a_follower_offset_must_match_the_pads() -> None:
-    text = (
-        _one_drone(1.0, 0.0)
-        + """
-[[drones.list]]
-id = "b"
-parent = "a"
-offset = [-1.0, 0.0, 0.0]
-pad = [-1.5, 0.0]
-initial_position = [-1.5, 0.0, 0.0]
-"""
-    )
+    tables = _one_drone(1.0, 0.0)
+    follower = {
+        "id": "b",
+        "parent": "a",
+        "offset": [-1.0, 0.0, 0.0],
+        "pad": [-1.5, 0.0],
+        "initial_position": [-1.5, 0.0, 0.0],
+    }
+    tables["drones"]["list"].append(follower)
     with pytest.raises(ScenarioError, match=r"drones.list\[1\].offset"):
-        parse_scenario(text, "<test>")
+        scenario_from_dict(tables, source="<test>")
