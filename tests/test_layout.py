@@ -104,7 +104,7 @@ def import_graph(package_dir: Path = PACKAGE) -> dict[Edge, list[str]]:
         for node in ast.walk(tree):
             if id(node) in skip:
                 continue
-            for target in _imported(node, package_dir):
+            for target in dict.fromkeys(_imported(node, package_dir)):  # each module once
                 a, b = _unit(module), _unit(target)
                 if a != b:
                     edges.setdefault((a, b), []).append(
