@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from formflight.dynamics import layout as L
-from formflight.planning.base import Inbox
+from formflight.planning.base import Inbox, PlannerBase
 from formflight.result import Event
 from formflight.simulation import run
 from tests.conftest import make_scenario
@@ -23,7 +23,7 @@ rotor = 2
 """
 
 
-class Noting:
+class Noting(PlannerBase):
     """Holds every drone where it is and notes one decision at 0.3 s and one at 0.7 s."""
 
     def __init__(self) -> None:

@@ -42,7 +42,7 @@ def default_planner(scenario: Scenario, simulate: Simulate | None = None) -> Pla
         return waypoints
     tree = tree_from_drones(scenario.drones, form.coupling)
     start = np.array([[*d.initial_position, d.initial_yaw] for d in scenario.drones])
-    leader_planner: object = waypoints
+    leader_planner: Planner = waypoints
     if scenario.landing is not None and scenario.deck is not None:
         if simulate is None:
             raise InvalidArgumentError(

@@ -49,14 +49,17 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from formflight.dynamics import layout as L
 from formflight.errors import InvalidArgumentError
-from formflight.planning.base import Inbox
+from formflight.planning.base import NO_LINKS, Inbox, Links, Planner
+
+if TYPE_CHECKING:
+    from formflight.result import Event
 
 # Parent index of a drone that is out of the formation (failed).
 DETACHED = -2
@@ -235,9 +238,9 @@ class HierarchyPlanner:
     Parameters
     ----------
     tree : FormationTree
-    leader_planner : Planner-like
+    leader_planner : Planner
         Gives the leader's target ``(N, 4)`` rows (only the leader's row is read),
-        for example a ``WaypointPlanner``.
+        for example a ``WaypointPlanner``; its events are the hierarchy's.
     initial_setpoints : ndarray (N, 4)
         Setpoints at t = 0, ``[x, y, z, yaw]``; usually each drone's start.
     dt : float
@@ -251,7 +254,7 @@ class HierarchyPlanner:
     def __init__(
         self,
         tree: FormationTree,
-        leader_planner: object,
+        leader_planner: Planner,
         initial_setpoints: np.ndarray,
         dt: float,
         max_speed: float,
@@ -272,6 +275,16 @@ class HierarchyPlanner:
         self._transit = np.zeros(n, dtype=bool)
         self.rewire(tree)
 
+    @property
+    def links(self) -> Links:
+        """None: a follower reads its parent's broadcast from the inbox's ``own_state`` rows."""
+        return NO_LINKS
+
+    @property
+    def events(self) -> Sequence[Event]:
+        """The leader planner's decisions."""
+        return self._leader.events
+
     def rewire(self, tree: FormationTree, movers: Sequence[int] = ()) -> None:
         """Fly ``tree`` from the next tick on; ``movers`` are drones sent to a new slot.
 
@@ -290,7 +303,7 @@ class HierarchyPlanner:
         """One planner tick: targets down the tree, travel limit, separation guard."""
         tree = self.tree
         own_pos = L.pos(inbox.own_state)
-        leader_row = self._leader.setpoints(inbox)  # type: ignore[attr-defined]
+        leader_row = self._leader.setpoints(inbox)
         prev = self._sp
         new = prev.copy()
         step = self.max_speed * self._dt

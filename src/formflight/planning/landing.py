@@ -45,7 +45,7 @@ import numpy as np
 from formflight.dynamics import layout as L
 from formflight.dynamics.deck import DS_X, DS_Y, DS_Z, Deck
 from formflight.errors import ScenarioError
-from formflight.planning.base import Inbox, Planner
+from formflight.planning.base import Inbox, Planner, PlannerBase
 from formflight.planning.deck_estimator import DeckEstimator
 
 if TYPE_CHECKING:  # io and the result are read here, never imported at run time
@@ -88,7 +88,7 @@ class LoopResponse:
     gain_z: complex
 
 
-class _Probe:
+class _Probe(PlannerBase):
     """A planner that flies one drone along a given setpoint function of time."""
 
     def __init__(self, setpoint: Callable[[float], np.ndarray]) -> None:
@@ -202,7 +202,7 @@ def descent_height(spec: LandingSpec, s: float) -> float:
     return max(knee - v * (s - s_knee), -spec.overshoot)
 
 
-class LandingGuidance:
+class LandingGuidance(PlannerBase):
     """The leader's mission: approach, align over and descend onto its pad (rules 1-3).
 
     A leader planner for ``HierarchyPlanner``: only the leader's row of its

@@ -17,14 +17,15 @@ from formflight.dynamics.deck import DS_Z, NO_DECK
 from formflight.dynamics.mixer import MIXER_KINDS, mixer_matrix
 from formflight.dynamics.model import PLANT_KINDS
 from formflight.dynamics.params import QuadParams, pack
-from formflight.errors import DivergenceError
+from formflight.errors import DivergenceError, InvalidArgumentError
 from formflight.io.controller import design_controller
 from formflight.io.scenario import Scenario
-from formflight.planning.base import Inbox, Planner
+from formflight.planning.base import NO_LINKS, Inbox, Planner
 from formflight.planning.default import default_planner
 from formflight.planning.landing import Simulate
 from formflight.result import DIVERGED, FLYING, LANDED, Event, SimResult
 from formflight.simulation import kernel as K
+from formflight.simulation.messages import ideal_delivery
 from formflight.simulation.probe import probe_scenario
 
 Progress = Callable[[float, float], None]
@@ -103,8 +104,9 @@ def run(
     controller : str, optional
         Override the scenario's controller type (``"lqr"`` or ``"smc"``).
     planner : Planner, optional
-        The high-level controller; default the scenario's formation tree if it
-        has one, else the drones' waypoint lists.
+        The high-level controller (``planning.base.Planner``: its ``links``,
+        ``setpoints`` and ``events``, docs/planners.md); default the scenario's
+        formation tree if it has one, else the drones' waypoint lists.
     progress : callable(t, duration), optional
         Called after every planner period with the simulated time [s].
 
@@ -142,6 +144,12 @@ def run(
     )
     if planner is None:
         planner = default_planner(scenario, probe_simulator(scenario, controller))
+    elif not isinstance(planner, Planner):
+        raise InvalidArgumentError(
+            f"a {type(planner).__name__} lacks links, events or setpoints "
+            "(subclass planning.base.PlannerBase for the defaults)",
+            source="planner",
+        )
 
     state = np.zeros((n, L.N_STATE))
     for i, d in enumerate(scenario.drones):
@@ -190,9 +198,17 @@ def run(
         log_every,
         *logs,
     )
+    # What each drone flies before the planner's first tick: its start pose.
+    flying = np.column_stack([state[:, L.POS], state[:, L.PSI]])
+    links = NO_LINKS  # checked against N whenever the planner gives new ones
     for k0 in range(0, total, per_tick):
         t = k0 * sim.dt_control
-        setpoint = planner.setpoints(Inbox(t, state.copy()))
+        if planner.links is not links:
+            links = planner.links
+            links.check(n)
+        inbox = Inbox(t, state.copy(), ideal_delivery(links, t, state, flying))
+        setpoint = _checked_setpoints(planner.setpoints(inbox), n)
+        flying = setpoint.copy()  # the planner may reuse its array
         last = k0 + per_tick >= total
         args = (state, memory, saturated, status, airborne, contact, k0, per_tick, last,
                 *common, setpoint, *tail)  # fmt: skip
@@ -222,8 +238,7 @@ def run(
         touchdown_horizontal_speed=contact[:, K.C_HSPEED].copy(),
         touchdown_position=contact[:, [K.C_DX, K.C_DY]].copy(),
         on_deck=contact[:, K.C_ON_DECK] == 1.0,
-        # A planner may report its decisions (failure notices, slot moves) as events.
-        events=_events(scenario, status, contact, getattr(planner, "events", ())),
+        events=_events(scenario, status, contact, planner.events),
         scenario_name=scenario.name,
         scenario_text=scenario.to_toml(),
         controller=design.name,
@@ -233,6 +248,18 @@ def run(
         case=scenario.case,
         step_time=scenario.metrics.step_time,
     )
+
+
+def _checked_setpoints(setpoint: np.ndarray, n: int) -> np.ndarray:
+    """A planner's setpoints as the kernel reads them: ``(N, 4)`` float64, C order."""
+    out = np.ascontiguousarray(setpoint, dtype=np.float64)  # no copy when they already are
+    if out.shape != (n, L.N_SETPOINT):
+        raise InvalidArgumentError(
+            f"shape {np.shape(setpoint)}, not ({n}, {L.N_SETPOINT})",
+            source="planner",
+            key="setpoints",
+        )
+    return out
 
 
 def _surface_at_start(scenario: Scenario, state: np.ndarray) -> np.ndarray:
