@@ -134,7 +134,7 @@ def test_divergence_is_one_line_and_writes_nothing(tmp_path: Path) -> None:
 
 
 def test_unknown_controller_and_scenario_names() -> None:
-    _bad(ff("run", "step-response", "--controller", "pid"), "unknown controller 'pid'")
+    _bad(ff("run", "step-response", "--controller", "nope"), "unknown controller 'nope'")
     _bad(ff("show", "nope"), "nope", "no such built-in scenario")
 
 

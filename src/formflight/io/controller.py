@@ -10,6 +10,7 @@ import numpy as np
 
 from formflight.control.base import ControllerDesign
 from formflight.control.lqr import N_INTEGRAL, design_lqr_integral
+from formflight.control.registry import BUILTIN, controller_names, design_registered, registration
 from formflight.control.smc import design_smc_pd
 from formflight.dynamics import layout as L
 from formflight.dynamics.params import QuadParams
@@ -19,7 +20,8 @@ from formflight.io.schema import ControllerSpec
 if TYPE_CHECKING:  # io.scenario is above control; only its type is needed here
     from formflight.io.scenario import Scenario
 
-CONTROLLERS = ("lqr", "smc")
+# The built-in controllers; ``control.registry.controller_names()`` adds the registered ones.
+CONTROLLERS = tuple(BUILTIN)
 # The LQR weights as the scenario file names them, q's diagonal then r's.
 LQR_WEIGHT_NAMES = (
     *(f"q_integral[{i}]" for i in range(N_INTEGRAL)),
@@ -48,7 +50,8 @@ def design_controller(
         discretisation of the lead compensator (SMC-PD); the LQR-I loop is
         checked for stability at it.
     name : str, optional
-        A controller name from ``CONTROLLERS``.
+        ``"lqr"``, ``"smc"`` or a registered law's name (``control.registry``),
+        whose parameters are the table ``[controller.NAME]``.
     source : str, optional
         The scenario's file, to start error messages with.
 
@@ -57,7 +60,11 @@ def design_controller(
     ControllerDesignError
         The table's settings give no controller, or an LQR-I loop that is
         not stable at ``dt_control``; one line, ``SOURCE: controller.lqr:
-        ...`` or ``SOURCE: controller.smc.KEY: ...``.
+        ...`` or ``SOURCE: controller.smc.KEY: ...`` (``controller.NAME.KEY``
+        for a registered law).
+    ScenarioError
+        An unknown controller name, or a registered law's table with a key
+        its design does not take (``control.registry.design_registered``).
     """
     name = name or spec.type
     head = f"{source}: " if source else ""
@@ -101,47 +108,68 @@ def design_controller(
             if text.startswith("dt:"):
                 raise ControllerDesignError(f"{head}simulation.dt_control{text[2:]}") from None
             raise ControllerDesignError(f"{head}controller.smc.{text}") from None
+    if name in controller_names():
+        params = (spec.model_extra or {}).get(name)
+        return design_registered(name, model, dt_control, params, source or None)
+    key = "controller" if name != spec.type else "controller.type"
     raise ScenarioError(
-        f"unknown controller {name!r} (choose from {', '.join(CONTROLLERS)})", key="controller"
+        f"unknown controller {name!r} (choose from {', '.join(controller_names())})",
+        source=source or None,
+        key=key,
     )
 
 
 def check_controller(
-    scenario: Scenario, names: Sequence[str] = CONTROLLERS, where: str | None = None
+    scenario: Scenario, names: Sequence[str] | None = None, where: str | None = None
 ) -> None:
     """Design each of the scenario's controllers once, so a bad table is refused on loading.
 
     Cheap (a Riccati solution and a 15 x 15 eigenvalue problem for LQR-I),
-    and before any simulation. Both tables are checked by default, since
-    ``--controller`` can pick either.
+    and before any simulation. By default the built-in tables are checked,
+    since ``--controller`` can pick either, and so are the scenario's
+    ``type`` and every registered law it has a ``[controller.NAME]`` table
+    for; a table under ``[controller]`` that names no registered law is
+    refused. (Other registered laws are designed when a run picks them.)
 
     Parameters
     ----------
     scenario : Scenario
-    names : sequence of str
-        Controllers to design, from ``CONTROLLERS``.
+    names : sequence of str, optional
+        Controllers to design (built-in or registered names).
     where : str, optional
         What error messages start with; default the scenario's ``source``
         (give ``"FILE: cases.NAME"`` for a case).
 
     Raises
     ------
-    ControllerDesignError
+    ControllerDesignError, ScenarioError
         As ``design_controller``.
     """
+    where = scenario.source if where is None else where
+    tables = tuple(scenario.controller.model_extra or {})
+    for table in tables:
+        if table not in controller_names() or table in BUILTIN:
+            raise ScenarioError(
+                f"no controller {table!r} is registered (registered: "
+                f"{', '.join(controller_names())}); a table under [controller] holds the "
+                "parameters of a registered law",
+                source=where or None,
+                key=f"controller.{table}",
+            )
+    if names is None:
+        names = tuple(dict.fromkeys((*BUILTIN, scenario.controller.type, *tables)))
     spec = scenario.controller.model_dump_json()
     for name in names:
-        _check_once(
-            spec,
-            scenario.model,
-            scenario.simulation.dt_control,
-            name,
-            scenario.source if where is None else where,
-        )
+        # A registration's identity is in the key: registering a name again
+        # (a notebook cell run twice) may change what its table means.
+        token = id(registration(name)) if name in controller_names() and name not in BUILTIN else 0
+        _check_once(spec, scenario.model, scenario.simulation.dt_control, name, where, token)
 
 
 @functools.lru_cache(maxsize=256)
-def _check_once(spec: str, model: QuadParams, dt_control: float, name: str, where: str) -> None:
+def _check_once(
+    spec: str, model: QuadParams, dt_control: float, name: str, where: str, token: int
+) -> None:
     """``design_controller`` for one table, remembered: a file's cases and every reload of
     a result's scenario share it, and a design depends on nothing else. Errors are not kept."""
     design_controller(ControllerSpec.model_validate_json(spec), model, dt_control, name, where)

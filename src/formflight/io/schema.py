@@ -172,9 +172,17 @@ class SMCSpec(_Strict):
 
 
 class ControllerSpec(_Strict):
-    """``[controller]``: which low-level controller, and its settings."""
+    """``[controller]``: which low-level controller, and its settings.
 
-    type: Literal["lqr", "smc"] = "lqr"
+    ``type`` is ``"lqr"``, ``"smc"`` or the name of a registered law
+    (``control.registry``); a table ``[controller.NAME]`` holds a registered
+    law's parameters, which its design function checks (``io.controller``,
+    when the scenario is loaded), so other keys are allowed here.
+    """
+
+    model_config = ConfigDict(extra="allow", strict=True, allow_inf_nan=False, frozen=True)
+
+    type: str = "lqr"
     lqr: LQRSpec = LQRSpec()
     smc: SMCSpec = SMCSpec()
 

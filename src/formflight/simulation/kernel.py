@@ -386,7 +386,8 @@ def _serial_linear(a):
         _fly_linear(i, a, use_noise)
 
 
-_LOOPS = {
+# The loops by (plant, parallel); ``law_kernel`` compiles copies of them for a registered law.
+LOOPS = {
     (NONLINEAR, True): _parallel_nonlinear,
     (LINEAR, True): _parallel_linear,
     (NONLINEAR, False): _serial_nonlinear,
@@ -397,7 +398,7 @@ _LOOPS = {
 PARALLEL_MIN_WORK = 10_000
 
 
-def advance(plant_kind: int, args: tuple) -> None:
+def advance(plant_kind: int, args: tuple, loops: dict | None = None) -> None:
     """Advance every drone by ``n_steps`` control periods from global control step ``k0``.
 
     ``args`` is the tuple ``(state, memory, saturated, status, airborne,
@@ -422,7 +423,8 @@ def advance(plant_kind: int, args: tuple) -> None:
     log at slot ``k // log_every``; with ``log_final`` one more slot is logged
     after the last step. All arrays but the log are updated in place. The
     plant is chosen here, outside the loops, so each loop is compiled for one
-    plant.
+    plant. ``loops`` replaces ``LOOPS`` (``law_kernel.loops_for``, for a
+    registered law).
     """
     work = args[A_STATE].shape[0] * args[A_N_STEPS] * args[A_SUBSTEPS]
-    _LOOPS[plant_kind, work >= PARALLEL_MIN_WORK](args)
+    (LOOPS if loops is None else loops)[plant_kind, work >= PARALLEL_MIN_WORK](args)

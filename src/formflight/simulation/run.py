@@ -12,6 +12,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from formflight._version import __version__
+from formflight.control.base import ControllerDesign
 from formflight.dynamics import layout as L
 from formflight.dynamics.deck import DS_Z, NO_DECK
 from formflight.dynamics.mixer import MIXER_KINDS, mixer_matrix
@@ -25,6 +26,7 @@ from formflight.planning.default import default_planner
 from formflight.planning.landing import Simulate
 from formflight.result import DIVERGED, FLYING, LANDED, Event, SimResult
 from formflight.simulation import kernel as K
+from formflight.simulation.law_kernel import loops_for_kind
 from formflight.simulation.messages import ideal_delivery
 from formflight.simulation.probe import probe_scenario
 
@@ -55,7 +57,9 @@ def mismatched_plants(scenario: Scenario, rng: np.random.Generator) -> tuple[Qua
     return tuple(plants)
 
 
-def probe_simulator(scenario: Scenario, controller: str | None = None) -> Simulate:
+def probe_simulator(
+    scenario: Scenario, controller: str | ControllerDesign | None = None
+) -> Simulate:
     """The landing guidance's probe flights: one drone of ``scenario`` under ``controller``.
 
     Returns ``simulate(duration, planner)``, which runs ``probe_scenario`` for
@@ -92,7 +96,7 @@ def _noise_std(scenario: Scenario) -> np.ndarray:
 
 def run(
     scenario: Scenario,
-    controller: str | None = None,
+    controller: str | ControllerDesign | None = None,
     planner: Planner | None = None,
     progress: Progress | None = None,
 ) -> SimResult:
@@ -101,8 +105,13 @@ def run(
     Parameters
     ----------
     scenario : Scenario
-    controller : str, optional
-        Override the scenario's controller type (``"lqr"`` or ``"smc"``).
+    controller : str or ControllerDesign, optional
+        Override the scenario's controller: a name (``"lqr"``, ``"smc"``,
+        ``"pid"`` or a law registered with
+        ``control.registry.register_controller``), designed from the
+        scenario's table for it, or a designed controller object (the
+        interface of ``control.base``, e.g. ``design_lqr_integral``'s result
+        with your own weights), flown as it is. The result records its name.
     planner : Planner, optional
         The high-level controller (``planning.base.Planner``: its ``links``,
         ``setpoints`` and ``events``, docs/planners.md); default the scenario's
@@ -120,6 +129,8 @@ def run(
     ------
     DivergenceError
         A drone diverged and ``simulation.on_divergence`` is ``"error"``.
+    InvalidArgumentError
+        A controller object whose memory is not ``(N, memory_size)``.
 
     Examples
     --------
@@ -139,9 +150,14 @@ def run(
     # The noise key first, so it does not depend on the number of drones.
     noise_key = np.uint64(rng.integers(0, 2**63 - 1))
     plants = mismatched_plants(scenario, rng)
-    design = design_controller(
-        scenario.controller, scenario.model, sim.dt_control, controller, scenario.source
-    )
+    if controller is None or isinstance(controller, str):
+        design = design_controller(
+            scenario.controller, scenario.model, sim.dt_control, controller, scenario.source
+        )
+    else:
+        design = controller
+    # A registered law flies in the loop compiled for it, a built-in one in the kernel's own.
+    loops = loops_for_kind(design.kind)
     if planner is None:
         planner = default_planner(scenario, probe_simulator(scenario, controller))
     elif not isinstance(planner, Planner):
@@ -155,7 +171,13 @@ def run(
     for i, d in enumerate(scenario.drones):
         state[i, L.POS] = d.initial_position
         state[i, L.PSI] = d.initial_yaw
-    memory = design.initial_memory(state)
+    memory = np.ascontiguousarray(design.initial_memory(state), dtype=float)
+    if memory.shape != (n, design.memory_size):
+        # The compiled loop does not check bounds.
+        raise InvalidArgumentError(
+            f"controller {design.name!r}: initial_memory gave shape {memory.shape}, "
+            f"not {(n, design.memory_size)}"
+        )
     saturated = np.zeros(n, dtype=np.bool_)
     status = np.full(n, FLYING, dtype=np.int64)
     airborne = state[:, L.Z] > _surface_at_start(scenario, state) + K.AIRBORNE_HEIGHT
@@ -212,7 +234,7 @@ def run(
         last = k0 + per_tick >= total
         args = (state, memory, saturated, status, airborne, contact, k0, per_tick, last,
                 *common, setpoint, *tail)  # fmt: skip
-        K.advance(PLANT_KINDS[sim.plant], args)
+        K.advance(PLANT_KINDS[sim.plant], args, loops)
         if np.any(status == DIVERGED):
             i = int(np.flatnonzero(status == DIVERGED)[0])
             reason = K.REASON_NAMES[int(contact[i, K.C_REASON])]
