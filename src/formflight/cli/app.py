@@ -59,7 +59,8 @@ def validate(file: str) -> None:
 def run_command(
     scenario: Annotated[str, typer.Argument(help="Built-in name or scenario file.")],
     controller: Annotated[
-        str | None, typer.Option(help="Override the controller: lqr or smc.")
+        str | None,
+        typer.Option(help="Override the controller: lqr, smc, pid or a registered law's name."),
     ] = None,
     out_dir: Annotated[
         Path | None, typer.Option("--out", help="Write result.nc and metrics.json here.")
@@ -264,6 +265,9 @@ def bench_command(
         str, typer.Option(help="Comma-separated swarm sizes.")
     ] = "1,10,100,1000,10000",
     repeats: Annotated[int, typer.Option(help="Timed runs per size (median).", min=1)] = 3,
+    controller: Annotated[
+        str, typer.Option(help="The law flown: lqr, smc, pid or a registered law's name.")
+    ] = "lqr",
 ) -> None:
     """Drone-steps per second of the full loop (nonlinear plant, LQR-I, mixer, RK4 at 1 ms)."""
     from formflight.studies.bench import bench, compile_time
@@ -274,22 +278,25 @@ def bench_command(
         raise FormflightError(f"--sizes: not a list of integers: {sizes!r}") from None
     if not ns or min(ns) < 1:
         raise FormflightError(f"--sizes: sizes must be positive integers: {sizes!r}")
-    first = compile_time()
+    first = compile_time(controller)
     results = []
     for n in ns:
         if not as_json:
             err.print(f"bench: {n} drones ...", markup=False)
-        results.append(bench(n, repeats))
+        results.append(bench(n, repeats, controller))
     threads = _threads()
     if as_json:
         payload = {
             "compile_or_cache_load_s": first,
+            "controller": controller,
             "threads": threads,
             "results": [r.__dict__ | {"runs_wall_s": list(r.runs_wall_s)} for r in results],
         }
         sys.stdout.write(json.dumps(payload) + "\n")
         return
-    table = Table(title=f"formflight bench ({threads} threads; first run {first:.2f} s)")
+    table = Table(
+        title=f"formflight bench ({controller}, {threads} threads; first run {first:.2f} s)"
+    )
     for col in ("drones", "drone-steps/s", "dt [s]", "sim time [s]", "median wall [s]", "runs"):
         table.add_column(escape(col), justify="right")
     for r in results:

@@ -1,7 +1,8 @@
 """``formflight bench``: drone-steps per second of the full loop.
 
 Each size flies a grid of hovering drones that step their setpoints at
-t = 0.2 s: nonlinear plant, LQR-I at 200 Hz, mixer, RK4 at 1 ms, the waypoint
+t = 0.2 s: nonlinear plant, LQR-I at 200 Hz (or any controller by name:
+``smc``, ``pid``, a registered law), mixer, RK4 at 1 ms, the waypoint
 planner at 20 Hz and logging at 100 Hz, exactly as ``run`` does for a
 scenario. The first run (which compiles, or loads the compiled cache) is
 timed apart; the figure is the median of the repeats after it.
@@ -58,23 +59,29 @@ def grid_scenario(n: int, duration: float) -> Scenario:
     return scenario_from_dict(tables, source=f"<bench {n}>")
 
 
-def compile_time() -> float:
+def compile_time(controller: str | None = None) -> float:
     """Wall time of a first, tiny run [s]: compilation, or loading the compiled cache."""
     t0 = time.perf_counter()
-    run(grid_scenario(1, 0.25))  # just past the step at 0.2 s
+    run(grid_scenario(1, 0.25), controller)  # just past the step at 0.2 s
     return time.perf_counter() - t0
 
 
-def bench(n: int, repeats: int = 3) -> BenchResult:
-    """Median drone-steps per second for ``n`` drones over ``repeats`` runs."""
+def bench(n: int, repeats: int = 3, controller: str | None = None) -> BenchResult:
+    """Median drone-steps per second for ``n`` drones over ``repeats`` runs of ``controller``.
+
+    A registered law's parallel loop (``n`` of 200 and more) is compiled, or
+    loaded, by an untimed short run first; ``compile_time`` covers the serial one.
+    """
     duration = min(10.0, max(1.0, round(_TARGET_DRONE_STEPS / (n * 1000) / 0.05) * 0.05))
     scenario = grid_scenario(n, duration)
     dt = scenario.simulation.dt_physics
     steps = n * round(duration / dt)
+    if controller not in (None, "lqr", "smc"):
+        run(grid_scenario(n, 0.25), controller)
     walls = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        run(scenario)
+        run(scenario, controller)
         walls.append(time.perf_counter() - t0)
     med = statistics.median(walls)
     return BenchResult(n, steps / med, dt, duration, repeats, med, tuple(walls))
