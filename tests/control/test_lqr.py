@@ -21,6 +21,10 @@ from formflight.dynamics.params import QuadParams
 from formflight.io.scenario import parse_scenario
 from formflight.simulation import run
 
+# The integral of eq. (42) as printed, with the 5 m s clamp these tests were written
+# for; a scenario's [controller.lqr] (and the design's defaults) use the reference model.
+EQ42 = {"integral_limit": 5.0, "integral_error": "setpoint"}
+
 NI = 3  # integrator states, one per position axis
 NA = NI + L.N_STATE
 
@@ -94,7 +98,7 @@ def test_continuous_design_matches_python_control(weights: str, params: QuadPara
     # u = -Kx x - Kz z = -Kx x + Kz xi: python-control's z-columns are our Ki.
     kp_expected = k_pc[:, : L.N_STATE]
     ki_expected = k_pc[:, L.N_STATE :]
-    gains = design_lqr_integral(params, q, r)
+    gains = design_lqr_integral(params, q, r, **EQ42)
     assert gains.dt is None
     assert gains.kp.shape == (L.N_INPUT, L.N_STATE)
     assert gains.ki.shape == (L.N_INPUT, NI)
@@ -105,8 +109,8 @@ def test_continuous_design_matches_python_control(weights: str, params: QuadPara
 
 def test_continuous_design_accepts_diagonal_vectors() -> None:
     p = QuadParams()
-    full = design_lqr_integral(p, Q_DEFAULT, R_DEFAULT)
-    diag = design_lqr_integral(p, np.diag(Q_DEFAULT), np.diag(R_DEFAULT))
+    full = design_lqr_integral(p, Q_DEFAULT, R_DEFAULT, **EQ42)
+    diag = design_lqr_integral(p, np.diag(Q_DEFAULT), np.diag(R_DEFAULT), **EQ42)
     np.testing.assert_array_equal(full.kp, diag.kp)
     np.testing.assert_array_equal(full.ki, diag.ki)
 
@@ -122,7 +126,7 @@ def test_discrete_design_matches_dlqr(weights: str) -> None:
     aa, ba = _sampled_augmented(p, dt)
     k, _, _ = control.dlqr(aa, ba, q, r)
     kp_expected, ki_expected = _split(k)
-    gains = design_lqr_integral(p, q, r, dt=dt)
+    gains = design_lqr_integral(p, q, r, dt=dt, **EQ42)
     assert gains.dt == dt
     np.testing.assert_allclose(gains.kp, kp_expected, rtol=1e-6, atol=1e-8)
     np.testing.assert_allclose(gains.ki, ki_expected, rtol=1e-6, atol=1e-8)
@@ -137,7 +141,7 @@ def test_discrete_design_matches_dlqr_integral_action() -> None:
     s = _s_matrix(dt)
     k_pc, _, _ = control.dlqr(ad, bd, s.T @ q @ s, r, integral_action=position_output())
     kp_expected, ki_expected = _split(k_pc @ np.linalg.inv(s))
-    gains = design_lqr_integral(p, q, r, dt=dt)
+    gains = design_lqr_integral(p, q, r, dt=dt, **EQ42)
     np.testing.assert_allclose(gains.kp, kp_expected, rtol=1e-6, atol=1e-8)
     np.testing.assert_allclose(gains.ki, ki_expected, rtol=1e-6, atol=1e-8)
 
@@ -195,7 +199,7 @@ def test_closed_loop_step_matches_discrete_recursion() -> None:
     np.testing.assert_allclose(result.time, np.arange(n_steps + 1) * dt, atol=1e-12)
 
     # The same gains as the scenario's, designed here (test 9 checks them).
-    gains = design_lqr_integral(p, Q_DEFAULT, R_DEFAULT, dt=dt)
+    gains = design_lqr_integral(p, Q_DEFAULT, R_DEFAULT, dt=dt, **EQ42)
     aa, ba = _sampled_augmented(p, dt)
     k = _gain_matrix(gains)
     a_cl = aa - ba @ k
@@ -235,7 +239,7 @@ def test_closed_loop_step_matches_forced_response() -> None:
     p = QuadParams()
     dt = 0.005
     result = run(parse_scenario(STEP_SCENARIO))
-    gains = design_lqr_integral(p, Q_DEFAULT, R_DEFAULT, dt=dt)
+    gains = design_lqr_integral(p, Q_DEFAULT, R_DEFAULT, dt=dt, **EQ42)
     aa, ba = _sampled_augmented(p, dt)
     a_cl = aa - ba @ _gain_matrix(gains)
     # With the reference r as input: xi+ = xi + dt (r - C x), u - u0 includes Kp_pos r.
@@ -257,7 +261,7 @@ def test_closed_loop_step_matches_forced_response() -> None:
 
 @pytest.fixture(scope="module")
 def gains():
-    return design_lqr_integral(QuadParams(), Q_DEFAULT, R_DEFAULT, dt=0.005, integral_limit=5.0)
+    return design_lqr_integral(QuadParams(), Q_DEFAULT, R_DEFAULT, dt=0.005, **EQ42)
 
 
 def test_law_at_setpoint_gives_hover_input(gains) -> None:
@@ -386,7 +390,7 @@ def _spectral_radius(gains, dt: float) -> float:
 
 def test_continuous_design_is_stable_in_continuous_time() -> None:
     p = QuadParams()
-    g = design_lqr_integral(p, Q_DEFAULT, R_DEFAULT)
+    g = design_lqr_integral(p, Q_DEFAULT, R_DEFAULT, **EQ42)
     a, b = linearize(p)
     aa = np.zeros((NA, NA))
     aa[:NI, NI:] = -position_output()
@@ -398,8 +402,8 @@ def test_continuous_design_is_stable_in_continuous_time() -> None:
 
 def test_continuous_gains_unstable_under_slow_hold_discrete_stable() -> None:
     p = QuadParams()
-    continuous = design_lqr_integral(p, Q_DEFAULT, R_DEFAULT)
-    discrete = design_lqr_integral(p, Q_DEFAULT, R_DEFAULT, dt=SLOW_DT)
+    continuous = design_lqr_integral(p, Q_DEFAULT, R_DEFAULT, **EQ42)
+    discrete = design_lqr_integral(p, Q_DEFAULT, R_DEFAULT, dt=SLOW_DT, **EQ42)
     assert _spectral_radius(continuous, SLOW_DT) > 1.5
     assert _spectral_radius(discrete, SLOW_DT) < 1.0
     # At the 200 Hz controller rate both are stable.

@@ -203,8 +203,8 @@ def design_lqr_integral(
     q: np.ndarray,
     r: np.ndarray,
     dt: float | None = None,
-    integral_limit: float = 5.0,
-    integral_error: str = "setpoint",
+    integral_limit: float = 20.0,
+    integral_error: str = "reference_model",
     model_dt: float | None = None,
     weight_names: Sequence[str] | None = None,
 ) -> LQRIntegralGains:
@@ -226,8 +226,9 @@ def design_lqr_integral(
     integral_limit : float
         Anti-windup clamp on each integrator state [m s].
     integral_error : {"reference_model", "setpoint"}
-        What the integrator sums (see the module docstring).
-        Default ``"setpoint"``, eq. (42) as printed.
+        What the integrator sums (see the module docstring); ``"setpoint"``
+        is eq. (42) as printed. The defaults of this and ``integral_limit``
+        are ``[controller.lqr]``'s (the schema reads them from here).
     model_dt : float, optional
         Period at which the law runs [s], for the reference model and the
         stability check; default ``dt``. Required for a continuous design

@@ -8,6 +8,7 @@ number).
 
 from __future__ import annotations
 
+import inspect
 from typing import Annotated, Any, Literal
 
 from pydantic import (
@@ -19,6 +20,8 @@ from pydantic import (
     model_validator,
 )
 
+from formflight.control.lqr import design_lqr_integral
+from formflight.control.smc import design_smc_pd
 from formflight.errors import ScenarioError
 from formflight.io.validation import key_and_problem, plain_data
 
@@ -116,17 +119,30 @@ class VehicleSpec(_Strict):
     air_density: Positive | None = None
 
 
+def _default(design: Any, option: str) -> Any:
+    """A design function's default for one of its options, as a table's default.
+
+    The controller tables share their options' defaults with the design
+    functions of ``formflight.control``, which are their one home: a scenario
+    and a call from Python cannot disagree.
+    """
+    value = inspect.signature(design).parameters[option].default
+    return list(value) if isinstance(value, tuple) else value
+
+
 class LQRSpec(_Strict):
     """``[controller.lqr]``: weights of eq. (40) and the design options."""
 
     design: Literal["discrete", "continuous"] = "discrete"
-    integral_error: Literal["reference_model", "setpoint"] = "reference_model"
+    integral_error: Literal["reference_model", "setpoint"] = _default(
+        design_lqr_integral, "integral_error"
+    )
     q_integral: Annotated[list[NonNegative], Field(min_length=3, max_length=3)] = [10.0] * 3
     q_state: Annotated[list[NonNegative], Field(min_length=12, max_length=12)] = [
         10.0, 10.0, 10.0, 0.1, 0.1, 0.1, 100.0, 100.0, 1.0, 10.0, 10.0, 10.0,
     ]  # fmt: skip
     r: Annotated[list[Positive], Field(min_length=4, max_length=4)] = [1.0, 300.0, 300.0, 300.0]
-    integral_limit: Positive = 20.0
+    integral_limit: Positive = _default(design_lqr_integral, "integral_limit")
 
 
 class SMCSpec(_Strict):
@@ -152,15 +168,17 @@ class SMCSpec(_Strict):
         Boundary layer widths beta_alpha of eq. (50) [m/s, rad/s, rad/s, rad/s].
     """
 
-    kp: Positive = 12.0
-    kd: Positive = 8.0
-    max_tilt: Annotated[float, Field(gt=0, lt=1.5707963)] = 0.35
-    lead: bool = True
-    lead_zero: Positive = 4.0
-    lead_pole: Positive = 8.0
-    c: Annotated[list[Positive], Field(min_length=4, max_length=4)] = [3.0, 10.0, 10.0, 5.0]
-    k: Annotated[list[Positive], Field(min_length=4, max_length=4)] = [8.0, 80.0, 80.0, 40.0]
-    beta: Annotated[list[Positive], Field(min_length=4, max_length=4)] = [0.25, 1.0, 1.0, 1.0]
+    kp: Positive = _default(design_smc_pd, "kp")
+    kd: Positive = _default(design_smc_pd, "kd")
+    max_tilt: Annotated[float, Field(gt=0, lt=1.5707963)] = _default(design_smc_pd, "max_tilt")
+    lead: bool = _default(design_smc_pd, "lead")
+    lead_zero: Positive = _default(design_smc_pd, "lead_zero")
+    lead_pole: Positive = _default(design_smc_pd, "lead_pole")
+    c: Annotated[list[Positive], Field(min_length=4, max_length=4)] = _default(design_smc_pd, "c")
+    k: Annotated[list[Positive], Field(min_length=4, max_length=4)] = _default(design_smc_pd, "k")
+    beta: Annotated[list[Positive], Field(min_length=4, max_length=4)] = _default(
+        design_smc_pd, "beta"
+    )
 
     @model_validator(mode="after")
     def _lead_ordered(self) -> SMCSpec:
