@@ -462,11 +462,10 @@ def wrap_angle(a: float) -> float:
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _deviation(x, sp, s):
-    """Component s of x - x_hat: the state minus its setpoint (yaw wrapped)."""
+    """Component s < L.X of x - x_hat: the rates, attitude and velocities, whose
+    setpoint is zero, but yaw (wrapped). The caller forms the position part."""
     if s == L.PSI:
         return wrap_angle(x[s] - sp[L.SP_YAW])
-    if s >= L.X:
-        return x[s] - sp[L.SP_X + s - L.X]
     return x[s]
 
 
