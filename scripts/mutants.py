@@ -463,14 +463,16 @@ def expand_tests(cwd: Path, tests: Iterable[str]) -> list[str]:
 # -------------------------------------------------------------------- reports
 
 
-def summarise(outcomes: Sequence[Outcome]) -> dict[str, object]:
+def summarise(outcomes: Sequence[Outcome] | Sequence[dict[str, object]]) -> dict[str, object]:
+    """Counts per verdict and the score, of outcomes or of a report's mutant records."""
+    statuses = [o.status if isinstance(o, Outcome) else o["status"] for o in outcomes]
     counts = {
-        s: sum(o.status == s for o in outcomes)
+        s: sum(status == s for status in statuses)
         for s in ("killed", "timeout", "survived", "error", "skipped")
     }
     judged = counts["killed"] + counts["timeout"] + counts["survived"]
     score = (counts["killed"] + counts["timeout"]) / judged if judged else None
-    return {"mutants": len(outcomes), **counts, "score": score}
+    return {"mutants": len(statuses), **counts, "score": score}
 
 
 def _mutant_record(o: Outcome) -> dict[str, object]:
@@ -624,6 +626,56 @@ def run_packages(
     return report
 
 
+def rerun_timeouts(
+    report: dict[str, dict[str, object]],
+    src: Path,
+    cwd: Path,
+    timeout: float,
+    progress: Callable[[str], None] = print,
+    on_update: Callable[[dict[str, dict[str, object]]], object] | None = None,
+) -> dict[str, dict[str, object]]:
+    """Run again, with ``timeout``, each mutant that ``report`` gives as a timeout.
+
+    On a loaded machine a mutant's tests can run out of time while numba still
+    compiles (nothing printed yet), which says nothing about the tests. This
+    settles those verdicts; the new record keeps ``"rerun_of": "timeout"``. A
+    mutant is found again in ``src`` by its file, line, operator and mutated
+    line; one that is not there any more is an *error*.
+    """
+    with tempfile.TemporaryDirectory(prefix="formflight-mutants-") as tmp:
+        for name, entry in report.items():
+            records = entry["mutants"]
+            assert isinstance(records, list)
+            tests = entry["tests"]
+            assert isinstance(tests, list)
+            for rec in records:
+                if rec["status"] != "timeout":
+                    continue
+                file, line = str(rec["where"]).rsplit(":", 1)
+                path = src / file
+                found = [
+                    m
+                    for m in (
+                        mutants_of(path.read_text(encoding="utf-8"), file) if path.is_file() else []
+                    )
+                    if m.line == int(line)
+                    and m.operator == rec["operator"]
+                    and m.mutated_line == rec["mutated"]
+                ]
+                if len(found) != 1:
+                    rec.update(status="error", tail="not found in the current sources")
+                    continue
+                o = run_mutant(found[0], src, tests, Path(tmp), cwd, timeout, 0)
+                rec.clear()
+                rec.update(_mutant_record(o), rerun_of="timeout")
+                progress(f"  {o.status:<9}{o.seconds:6.0f} s  {name}: {found[0].where} (rerun)")
+                entry["summary"] = summarise(records)
+                entry["rerun_timeout_seconds"] = timeout
+                if on_update is not None:
+                    on_update(report)
+    return report
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
@@ -659,6 +711,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         metavar="SECONDS",
         help="start no mutant after this many seconds; the rest are reported as skipped",
     )
+    parser.add_argument(
+        "--rerun-timeouts",
+        type=Path,
+        default=None,
+        metavar="REPORT",
+        help="run again, with --timeout (default 1800 s), the timeouts of a report.json",
+    )
     parser.add_argument("--out", type=Path, default=REPO / "mutants-report")
     args = parser.parse_args(argv)
     if args.jobs < 1 or (args.max_per_module is not None and args.max_per_module < 1):
@@ -691,6 +750,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         write_atomic(args.out / "report.txt", text + "\n")
         return text
 
+    if args.rerun_timeouts is not None:
+        previous = json.loads(args.rerun_timeouts.read_text(encoding="utf-8"))
+        report = rerun_timeouts(
+            previous["packages"],
+            src,
+            REPO,
+            args.timeout or 1800.0,
+            on_update=lambda partial: write(partial),
+        )
+        print(write(report, complete=True))
+        print(f"report: {args.out / 'report.json'}")
+        return 0
     report = run_packages(
         chosen,
         src,

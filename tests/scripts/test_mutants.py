@@ -204,3 +204,29 @@ def test_a_mutant_that_hangs_the_tests_is_a_timeout_and_is_ended(
     assert outcome.status == "timeout" and outcome.returncode is None
     assert outcome.seconds < 15.0
     assert mutants.summarise([outcome])["score"] == 1.0
+
+
+def test_a_timeout_run_again_with_more_time_gets_its_real_verdict(
+    mutants: ModuleType, tmp_path: Path
+) -> None:
+    # A slow test (as one that compiles on a loaded machine) that does catch the mutant.
+    source = "def add(a, b):\n    return a + b\n"
+    (tmp_path / "src" / "slow").mkdir(parents=True)
+    (tmp_path / "src" / "slow" / "__init__.py").write_text(source)
+    (tmp_path / "tests").mkdir()
+    (tmp_path / "tests" / "test_slow.py").write_text(
+        "import time\n\nfrom slow import add\n\n\n"
+        "def test_add():\n    time.sleep(2.0)\n    assert add(2, 3) == 5\n"
+    )
+    (minus,) = [
+        m for m in mutants.mutants_of(source, "slow/__init__.py") if "a - b" in m.mutated_line
+    ]
+    first = mutants.run_mutant(minus, tmp_path / "src", ["tests"], tmp_path, tmp_path, 1.0, 1)
+    assert first.status == "timeout"
+    report = {"slow": {"tests": ["tests"], "mutants": [mutants._mutant_record(first)]}}
+    again = mutants.rerun_timeouts(
+        report, tmp_path / "src", tmp_path, 60.0, progress=lambda _: None
+    )
+    (record,) = again["slow"]["mutants"]
+    assert record["status"] == "killed" and record["rerun_of"] == "timeout"
+    assert again["slow"]["summary"]["killed"] == 1 and again["slow"]["summary"]["timeout"] == 0
