@@ -24,7 +24,7 @@ def reconfigure_scale(
     repeats: int,
     seed: int,
 ) -> None:
-    """Time each method at each size and print the medians against issue 6's targets."""
+    """Time each method at each size; print the medians against their time targets."""
     ns = number_list("--sizes", sizes, int, 1)
     chosen = [m.strip() for m in methods.split(",") if m.strip()]
     bad = [m for m in chosen if m not in sb.SCALE_METHODS]

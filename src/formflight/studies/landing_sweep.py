@@ -35,7 +35,9 @@ FIELDS = (
 def sweep_point(scenario: Scenario, plant: str, speed: float, heave: float) -> Scenario:
     """The scenario with the deck at ``speed`` along x, heaving by ``heave``, on ``plant``."""
     if scenario.deck is None or scenario.formation is None or scenario.landing is None:
-        raise ScenarioError(f"{scenario.source}: the sweep needs [deck], [landing], [formation]")
+        raise ScenarioError(
+            "the sweep needs [deck], [landing], [formation]", source=scenario.source or None
+        )
     deck = dataclasses.replace(scenario.deck, velocity=(speed, 0.0), heave_amplitude=heave)
     travel = max(scenario.formation.max_speed, speed + TRAVEL_MARGIN)
     return scenario.replace(
