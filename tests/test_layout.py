@@ -20,7 +20,9 @@ PACKAGE = Path(__file__).resolve().parent.parent / "src" / "formflight"
 
 # Bottom to top. A unit is a subpackage or a top-level module; the bottom layer
 # is errors, result and every private top-level module (_jit, _cache, _version ...);
-# "formflight" is the root (__init__, __main__), the front door.
+# "formflight" is the root (__init__, __main__), the front door; "report" is the
+# top-level module formflight.report, where the report's runs (studies) meet its
+# pictures (viz).
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("errors", "result", "_*"),
     ("dynamics",),
@@ -31,6 +33,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("simulation",),
     ("studies",),
     ("viz",),
+    ("report",),
     ("cli",),
     ("formflight",),
 )
@@ -41,6 +44,14 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 EXCEPTIONS = {
     ("formflight.result", "formflight.dynamics.layout"),
     ("formflight.result", "formflight.dynamics.params"),
+}
+
+# Imports the layer order allows but the layout forbids, each with its reason: viz only
+# draws what the studies and the simulator return (its types under TYPE_CHECKING);
+# running them is formflight.report's job, so viz works without either.
+FORBIDDEN: dict[tuple[str, str], str] = {
+    ("viz", "studies"): "viz draws the studies' data and never runs them",
+    ("viz", "simulation"): "viz draws results and never runs the simulator",
 }
 
 Edge = tuple[str, str]  # (importing unit, imported unit)
@@ -183,6 +194,16 @@ def layer_violations(edges: dict[Edge, list[str]]) -> list[str]:
     return bad
 
 
+def forbidden_imports(edges: dict[Edge, list[str]]) -> list[str]:
+    """The imports along a :data:`FORBIDDEN` edge, with its reason."""
+    return [
+        f"{a} -> {b} ({FORBIDDEN[a, b]}): {w}"
+        for (a, b), where in sorted(edges.items())
+        if (a, b) in FORBIDDEN
+        for w in where
+    ]
+
+
 def test_no_import_cycle_between_packages() -> None:
     edges = import_graph()
     cycles = find_cycles(edges)
@@ -192,6 +213,35 @@ def test_no_import_cycle_between_packages() -> None:
 def test_every_import_goes_down_the_layers() -> None:
     bad = layer_violations(import_graph())
     assert not bad, "imports against the layer order:\n" + "\n".join(bad)
+
+
+def test_viz_imports_neither_the_studies_nor_the_simulator() -> None:
+    bad = forbidden_imports(import_graph())
+    assert not bad, "forbidden imports:\n" + "\n".join(bad)
+
+
+@pytest.mark.parametrize(
+    "line",
+    [
+        "from formflight.studies.report import collect_landing\n",
+        "from formflight.simulation import run\n",
+        "\n\ndef _late():\n    from formflight.simulation.run import run  # noqa\n",
+    ],
+)
+def test_viz_importing_a_study_or_the_simulator_fails(tmp_path: Path, line: str) -> None:
+    copy = tmp_path / "formflight"
+    shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    plots = copy / "viz" / "plots.py"
+    plots.write_text(plots.read_text(encoding="utf-8") + line, encoding="utf-8")
+    edges = import_graph(copy)
+    assert not layer_violations(edges)  # the layer order alone allows it ...
+    bad = forbidden_imports(edges)  # ... the forbidden edge does not
+    assert bad and all(b.startswith("viz -> ") and "formflight.viz.plots:" in b for b in bad)
+
+
+def test_the_forbidden_edges_name_units_with_layers() -> None:
+    for a, b in FORBIDDEN:
+        assert layer(b) < layer(a), (a, b)  # else the layer check already refuses it
 
 
 def test_every_package_and_top_level_module_has_a_layer() -> None:

@@ -11,9 +11,7 @@ import numpy as np
 import pytest
 
 from formflight.io.scenario import builtin_names
-from formflight.studies.compare import Run
-from formflight.studies.reconfigure_bench import BenchmarkRow
-from formflight.viz.report import (
+from formflight.report import (
     FAILURE_SCENARIOS,
     LANDING_SCENARIO,
     ReportContext,
@@ -21,6 +19,8 @@ from formflight.viz.report import (
     SectionSpec,
     build_report,
 )
+from formflight.studies.compare import Run
+from formflight.studies.reconfigure_bench import BenchmarkRow
 from formflight.viz.studies import benchmark_bars_figure, settling_bars_figure
 
 MAGIC = {
@@ -127,3 +127,26 @@ def test_benchmark_bars_are_the_rows() -> None:
     np.testing.assert_allclose(_heights(distance), [1.0, 3.0, 2.0, 4.0])
     np.testing.assert_allclose(_heights(energy), [1.0, 1.5, 0.8, 1.2])  # kJ
     np.testing.assert_allclose(_heights(compute), [1.0, 3.0, 2.0, 4.0])  # ms
+
+
+def test_drawing_the_report_loads_neither_the_studies_nor_the_simulator() -> None:
+    # tests/test_layout.py reads the imports; this checks what importing viz really loads.
+    code = (
+        "import sys, formflight.viz.report, formflight.viz.studies\n"
+        "print(sorted(m for m in sys.modules if m.startswith("
+        "('formflight.studies', 'formflight.simulation'))))"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "[]"
+
+
+def test_a_section_not_flown_is_drawn_as_a_hook(tmp_path: Path) -> None:
+    from formflight.viz.report import draw_failures, draw_landing
+
+    ctx = ReportContext(tmp_path, quick=True)
+    landing = draw_landing(ctx, None, "some-landing")
+    failure = draw_failures(ctx, [], "some-failure")
+    assert "no built-in scenario <code>some-landing</code>" in landing.html
+    assert "no built-in scenario <code>some-failure</code>" in failure.html
+    assert landing.files == failure.files == () and not any(tmp_path.iterdir())

@@ -20,7 +20,7 @@ def report_command(
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from formflight.errors import FormflightError
-    from formflight.viz.report import build_report
+    from formflight.report import build_report
 
     if out_dir.exists() and not out_dir.is_dir():
         raise FormflightError(f"{out_dir}: --out: exists and is not a folder")

@@ -18,8 +18,8 @@ def plot_command(
     """Plot a saved run: 3D trajectories, position vs setpoint, error, separation, thrusts."""
     from formflight.errors import FormflightError
     from formflight.io.results import load
+    from formflight.report import staged_folder
     from formflight.viz.plots import plot_result
-    from formflight.viz.report import staged_folder
 
     result = load(result_file)
     out = out_dir if out_dir is not None else result_file.parent

@@ -1,42 +1,32 @@
-"""The thesis suite as one offline HTML report: ``build_report(out_dir)``.
+"""The thesis report's pages drawn from its studies' data: figures, tables, ``index.html``.
 
-The report is a list of sections (:data:`SECTIONS`). Each section is a
-:class:`SectionSpec`: a title, how many progress steps it takes, and a
-``build`` function that runs its study, writes its pictures under the report
-folder and returns a :class:`Section` (an HTML fragment and the files it
-references, relatively). A new study plugs in by appending one spec.
-``index.html`` references its images and animations by relative paths inside
-the report folder, so the folder reads offline and can be moved as a whole.
-The report is built in a hidden folder inside it and moved into place only
-when whole: a failed or interrupted build leaves the previous report as it was.
+Each ``draw_*`` function takes what a ``formflight.studies.report.collect_*``
+function returned, writes that section's pictures under the report folder and
+returns a :class:`Section` (an HTML fragment and the files it references,
+relatively); :func:`page` joins the sections into ``index.html``. Nothing here
+runs a simulation: ``formflight.report.build_report`` collects each section's
+data, then has it drawn here. ``index.html`` references its images and
+animations by relative paths inside the report folder, so the folder reads
+offline and can be moved as a whole.
 """
 
 from __future__ import annotations
 
-import contextlib
 import html
-import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
-from formflight._atomic import discard, replace_together, temporary_name
-from formflight.io.scenario import builtin_names, load_scenario
 from formflight.metrics import summarize
 from formflight.result import SimResult
-from formflight.studies.compare import THESIS_SMC_OVER_LQR, Run, settling_ratios
 from formflight.viz.animate import animate_result, default_suffix
 from formflight.viz.figures import save_png
 from formflight.viz.plots import plot_result
 
-COMPARISON_SCENARIO = "hierarchical-formation"
-COMPARISON_CASES = ("nominal", "mismatch", "disturbance")
-CONTROLLERS = ("lqr", "smc")
-LANDING_SCENARIO = "moving-platform-landing"
-FAILURE_SCENARIOS = ("engine-failure", "leader-failure")
+if TYPE_CHECKING:
+    from formflight.studies.report import ComparisonData, ReconfigurationData, ScenarioRun
+
 # Frames of each animation: full and --quick.
 FRAMES = 100
 QUICK_FRAMES = 16
@@ -54,7 +44,7 @@ class Section:
 
 @dataclass
 class ReportContext:
-    """What a section builder gets: where to write, how long a suite, and a progress tick."""
+    """What a section gets: where to write, how long a suite, and a progress tick."""
 
     out_dir: Path
     quick: bool
@@ -71,46 +61,22 @@ class ReportContext:
         return path.relative_to(self.out_dir).as_posix()
 
 
-@dataclass(frozen=True)
-class SectionSpec:
-    """A section of the report: ``steps(quick)`` progress ticks, then ``build(ctx)``."""
-
-    anchor: str
-    title: str
-    steps: Callable[[bool], int]
-    build: Callable[[ReportContext], Section]
-
-
 # ---------------------------------------------------------------- (a) comparison
 
 
-def _comparison_cases(quick: bool) -> tuple[str, ...]:
-    return COMPARISON_CASES[:1] if quick else COMPARISON_CASES
+def draw_comparison(ctx: ReportContext, data: ComparisonData) -> Section:
+    """LQR-I vs SMC-PD (Publication II): the metrics table, settling bars, one run's plots.
 
-
-def comparison_section(ctx: ReportContext) -> Section:
-    """LQR-I vs SMC-PD over the cases of ``hierarchical-formation`` (Publication II)."""
-    from formflight.simulation.run import run
+    Two progress steps: the plots, the animation.
+    """
     from formflight.viz.studies import CONTROLLER_LABEL, settling_bars_figure
 
     folder = ctx.folder("comparison")
-    cases = _comparison_cases(ctx.quick)
-    featured = ("disturbance" if "disturbance" in cases else cases[0], "smc")
-    runs: list[Run] = []
-    results: dict[tuple[str, str], SimResult] = {}
-    for case in cases:
-        for ctrl in CONTROLLERS:
-            result = run(load_scenario(COMPARISON_SCENARIO, case), controller=ctrl)
-            runs.append(Run(case, ctrl, summarize(result).to_dict()))
-            if (case, ctrl) == featured:  # keep one run's arrays for its plots, not all six
-                results[featured] = result
-            ctx.advance(f"{COMPARISON_SCENARIO} {case} {ctrl}")
-    kept = results[featured]
-    bars = save_png(settling_bars_figure(runs, COMPARISON_SCENARIO), folder / "settling.png")
+    featured, kept, runs = data.featured, data.result, data.runs
+    bars = save_png(settling_bars_figure(runs, data.scenario), folder / "settling.png")
     plots = plot_result(kept, folder, prefix=f"{featured[0]}_{featured[1]}_")
     ctx.advance("comparison plots")
     anim = _animate(ctx, kept, folder / f"{featured[0]}_{featured[1]}")
-    ratios = settling_ratios(runs)
 
     columns = {
         "swarm settle [s]": "settling_time_s",
@@ -129,14 +95,14 @@ def comparison_section(ctx: ReportContext) -> Section:
             for r in runs
         ],
     )
-    ratio_text = "; ".join(f"{case}: {_fmt(v)}" for case, v in ratios.items())
+    ratio_text = "; ".join(f"{case}: {_fmt(v)}" for case, v in data.ratios.items())
     body = (
-        f"<p>Ten drones in a three-level tree fly <code>{COMPARISON_SCENARIO}</code> in the "
-        f"cases {', '.join(cases)}, once with each controller (nonlinear plant). Settling is "
-        "measured from the leader's last step, in the scenario's 2 % band.</p>"
+        f"<p>Ten drones in a three-level tree fly <code>{data.scenario}</code> in the "
+        f"cases {', '.join(data.cases)}, once with each controller (nonlinear plant). Settling "
+        "is measured from the leader's last step, in the scenario's 2 % band.</p>"
         + table
         + f"<p>SMC-PD / LQR-I swarm settling time: {html.escape(ratio_text)} (the thesis "
-        f"reports {THESIS_SMC_OVER_LQR} for the nominal case, Publication II).</p>"
+        f"reports {data.thesis_ratio} for the nominal case, Publication II).</p>"
         + _img(ctx, bars, "Swarm and mean per-drone settling time per case.")
         + f"<h3>One run: {featured[0]} case, {CONTROLLER_LABEL[featured[1]]}</h3>"
         + "".join(_img(ctx, p, _CAPTIONS.get(_stem(p), "")) for p in plots)
@@ -150,28 +116,22 @@ def comparison_section(ctx: ReportContext) -> Section:
 # ---------------------------------------------------------------- (b) reconfiguration
 
 
-def reconfiguration_section(ctx: ReportContext) -> Section:
-    """The multi-failure reconfiguration benchmark (Publication V), flown."""
-    from formflight.studies import reconfigure_bench as rb
+def draw_reconfiguration(ctx: ReportContext, data: ReconfigurationData) -> Section:
+    """The reconfiguration benchmark (Publication V): bars, assignments, rows, findings.
+
+    One progress step.
+    """
     from formflight.viz.studies import assignment_figure, benchmark_bars_figure
 
     folder = ctx.folder("reconfiguration")
-    swarms = rb.QUICK_SWARMS if ctx.quick else rb.SWARMS
-    rows = rb.benchmark(swarms)
-    ctx.advance("reconfiguration benchmark")
-    lam_rows = rb.lambda_study(swarms)
-    found = rb.findings(rows, lam_rows)
-    ctx.advance("TPS lambda study")
-    methods = list(dict.fromkeys(r.method for r in rows))
+    rows = data.rows
     bars = save_png(benchmark_bars_figure(rows), folder / "benchmark.png")
     # The assignment arrows of the largest planar swarm, both failure sets.
-    instances = rb.instances(swarms)
-    planar = [i for i in instances if float(np.ptp(i.positions[:, 2])) < 1e-9] or instances
-    largest = max(len(i.positions) for i in planar)
     arrows = [
-        save_png(assignment_figure(i, methods), folder / f"assignment_{i.swarm}_{i.variation}.png")
-        for i in planar
-        if len(i.positions) == largest
+        save_png(
+            assignment_figure(i, data.methods), folder / f"assignment_{i.swarm}_{i.variation}.png"
+        )
+        for i in data.shown
     ]
     ctx.advance("reconfiguration plots")
     columns = (
@@ -208,14 +168,14 @@ def reconfiguration_section(ctx: ReportContext) -> Section:
     )
     findings = _table(
         ["finding (Publication V)", "holds here", "evidence"],
-        [[f.finding, "yes" if f.holds else "no", f.evidence] for f in found],
+        [[f.finding, "yes" if f.holds else "no", f.evidence] for f in data.findings],
     )
     body = (
-        f"<p>{len(swarms)} leaderless swarms lose a clustered and a scattered set of drones; "
-        "the survivors take the slots of the same shape for their number by each method, "
-        "and every assignment is flown (synchronized minimum-jerk lines, LQR-I, nonlinear "
-        "plant). Distances are the planned moves; energies, times and separations are "
-        "measured on the flights; compute time is the assignment's wall time.</p>"
+        f"<p>{len(data.swarms)} leaderless swarms lose a clustered and a scattered set of "
+        "drones; the survivors take the slots of the same shape for their number by each "
+        "method, and every assignment is flown (synchronized minimum-jerk lines, LQR-I, "
+        "nonlinear plant). Distances are the planned moves; energies, times and separations "
+        "are measured on the flights; compute time is the assignment's wall time.</p>"
         + _img(ctx, bars, "Per swarm and failure set: total distance, rotor energy, compute time.")
         + "".join(
             _img(ctx, p, "Failed drones, survivors, new slots and each method's assignment.")
@@ -233,69 +193,57 @@ def reconfiguration_section(ctx: ReportContext) -> Section:
 # ---------------------------------------------------------------- (c) landing, (d) failure
 
 
-def landing_section(ctx: ReportContext) -> Section:
-    """Soft landing on a moving platform (Publication III): a hook until the scenario exists.
+def draw_landing(ctx: ReportContext, flown: ScenarioRun | None, scenario: str) -> Section:
+    """Soft landing on a moving platform (Publication III); a hook where ``scenario`` is not built.
 
-    When ``moving-platform-landing`` is a built-in scenario it is flown and
-    shown: its metrics, the height of every drone above the deck, the
-    touchdown speeds, then the other run plots.
+    ``flown`` is the landing scenario's run: its metrics, the height of every
+    drone above the deck, the touchdown speeds, then the other run plots. No
+    progress step.
     """
     title = "Soft landing on a moving platform (Publication III)"
-    if LANDING_SCENARIO not in builtin_names():
-        ctx.advance("landing (not built)")
+    if flown is None:
         return Section(
             title,
             "landing",
             f"<p class='hook'>Not in this build: no built-in scenario "
-            f"<code>{LANDING_SCENARIO}</code> yet. This section (<code>viz.report."
-            "landing_section</code>) fills in once it exists.</p>",
+            f"<code>{scenario}</code> yet. This section (<code>viz.report."
+            "draw_landing</code>) fills in once it exists.</p>",
         )
-    from formflight.simulation.run import run
-
-    folder = ctx.folder("landing")
-    result = run(load_scenario(LANDING_SCENARIO))
-    plots = plot_result(result, folder)
-    ctx.advance(LANDING_SCENARIO)
+    plots = plot_result(flown.result, ctx.folder("landing"))
     first = ("deck_altitude", "touchdown_speeds")
     order = sorted(plots, key=lambda p: first.index(_stem(p)) if _stem(p) in first else 2)
     body = (
-        f"<p><code>{LANDING_SCENARIO}</code>: {html.escape(_description(LANDING_SCENARIO))}</p>"
-        + _metrics_table(result)
+        f"<p><code>{flown.name}</code>: {html.escape(flown.description)}</p>"
+        + _metrics_table(flown.result)
         + "".join(_img(ctx, p, _CAPTIONS.get(_stem(p), "")) for p in order)
     )
     return Section(title, "landing", body, tuple(order))
 
 
-def _failure_scenarios(quick: bool) -> tuple[str, ...]:
-    present = [s for s in FAILURE_SCENARIOS if s in builtin_names()]
-    return tuple(present[:1] if quick else present)
+def draw_failures(ctx: ReportContext, flown: Sequence[ScenarioRun], scenario: str) -> Section:
+    """Engine failure (Publication IV): detection and bottom-up reformation, per scenario run.
 
-
-def failure_section(ctx: ReportContext) -> Section:
-    """Engine failure in the hierarchy (Publication IV): detection and bottom-up reformation."""
-    from formflight.simulation.run import run
-
-    names = _failure_scenarios(ctx.quick)
-    if not names:
-        ctx.advance("engine failure (not built)")
+    A hook naming ``scenario`` where none was flown. One progress step (the
+    first run's animation) where any was.
+    """
+    if not flown:
         return Section(
             "Engine failure (Publication IV)",
             "failure",
             "<p class='hook'>Not in this build: no built-in scenario "
-            f"<code>{FAILURE_SCENARIOS[0]}</code> yet.</p>",
+            f"<code>{scenario}</code> yet.</p>",
         )
     files: list[Path] = []
     body = ""
-    for k, name in enumerate(names):
-        folder = ctx.folder(name)
-        result = run(load_scenario(name))
+    for k, one in enumerate(flown):
+        result = one.result
+        folder = ctx.folder(one.name)
         plots = plot_result(result, folder)
-        ctx.advance(name)
         anim = _animate(ctx, result, folder / "animation") if k == 0 else None
         order = sorted(plots, key=lambda p: _stem(p) != "reformation")  # reformation first
         events = [e for e in result.events if e.kind in _FAILURE_EVENTS]
         body += (
-            f"<h3><code>{html.escape(name)}</code>: {html.escape(_description(name))}</h3>"
+            f"<h3><code>{html.escape(one.name)}</code>: {html.escape(one.description)}</h3>"
             + _table(
                 ["time [s]", "event", "drone", "detail"],
                 [[f"{e.time:.2f}", e.kind, _drone(result, e.drone), e.detail] for e in events],
@@ -306,93 +254,6 @@ def failure_section(ctx: ReportContext) -> Section:
         )
         files += [*plots, *([anim] if anim else [])]
     return Section("Engine failure (Publication IV)", "failure", body, tuple(files))
-
-
-SECTIONS: list[SectionSpec] = [
-    SectionSpec(
-        "comparison",
-        "Controller comparison",
-        lambda quick: len(_comparison_cases(quick)) * len(CONTROLLERS) + 2,
-        comparison_section,
-    ),
-    SectionSpec("landing", "Moving-platform landing", lambda quick: 1, landing_section),
-    SectionSpec(
-        "failure",
-        "Engine failure",
-        # A run and its plots per scenario, and one animation; one step if none exists yet.
-        lambda quick: len(_failure_scenarios(quick)) + 1 if _failure_scenarios(quick) else 1,
-        failure_section,
-    ),
-    SectionSpec("reconfiguration", "Reconfiguration", lambda quick: 3, reconfiguration_section),
-]
-
-
-def build_report(
-    out_dir: str | Path,
-    quick: bool = False,
-    progress: Callable[[str, int, int], None] | None = None,
-    sections: Sequence[SectionSpec] | None = None,
-) -> Path:
-    """Run the suite and write ``out_dir/index.html``; returns its path.
-
-    Parameters
-    ----------
-    out_dir : path
-        The report folder, created; the pictures go in sub-folders of it.
-    quick : bool
-        The short suite (fewer cases, smaller swarms, fewer frames), for tests.
-    progress : callable, optional
-        ``progress(label, done, total)`` after each step.
-    sections : sequence of SectionSpec, optional
-        Default :data:`SECTIONS`.
-    """
-    out = Path(out_dir)
-    specs = list(SECTIONS if sections is None else sections)
-    total = sum(s.steps(quick) for s in specs) + 1
-    done = 0
-
-    def advance(label: str) -> None:
-        nonlocal done
-        done = min(done + 1, total - 1)
-        if progress is not None:
-            progress(label, done, total)
-
-    with staged_folder(out) as stage:
-        ctx = ReportContext(stage, quick, advance)
-        start = time.perf_counter()
-        built = [spec.build(ctx) for spec in specs]
-        page = _page(built, quick, time.perf_counter() - start)
-        (stage / "index.html").write_text(page, encoding="utf-8")
-    if progress is not None:
-        progress("index.html", total, total)
-    return out / "index.html"
-
-
-@contextlib.contextmanager
-def staged_folder(out: str | Path) -> Iterator[Path]:
-    """A hidden folder inside ``out`` to write into, moved into ``out`` when the block succeeds.
-
-    Its files and folders replace their namesakes in ``out`` (a folder as a
-    whole) once the block has finished; if the block raises, or is interrupted,
-    they are removed and ``out`` is as it was (an ``out`` created for the block
-    is removed again). ``index.html`` moves last.
-    """
-    out = Path(out)
-    created = not out.exists()
-    out.mkdir(parents=True, exist_ok=True)
-    stage = temporary_name(out / "staged", "part")
-    complete = False
-    try:
-        stage.mkdir()
-        yield stage
-        # All or nothing: a stop waits for these renames.
-        entries = sorted(stage.iterdir(), key=lambda p: p.name == "index.html")
-        replace_together([(entry, out / entry.name) for entry in entries])
-        complete = True
-    finally:
-        discard(stage)
-        if created and not complete and not any(out.iterdir()):
-            out.rmdir()
 
 
 # ---------------------------------------------------------------- HTML
@@ -433,7 +294,8 @@ nav a { margin-right: 1em; }
 """
 
 
-def _page(sections: list[Section], quick: bool, seconds: float) -> str:
+def page(sections: Sequence[Section], quick: bool, seconds: float) -> str:
+    """``index.html``: the sections in order under a contents line, and how the suite was built."""
     from formflight._version import __version__
 
     nav = "".join(f"<a href='#{s.anchor}'>{html.escape(s.title)}</a>" for s in sections)
@@ -489,10 +351,6 @@ def _animate(ctx: ReportContext, result: SimResult, stem: Path) -> Path:
     path = animate_result(result, stem.with_suffix(default_suffix()), max_frames=frames)
     ctx.advance(f"animation {path.name}")
     return path
-
-
-def _description(name: str) -> str:
-    return load_scenario(name).description
 
 
 def _drone(result: SimResult, index: int) -> str:

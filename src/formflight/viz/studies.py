@@ -8,15 +8,18 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from formflight.planning.assignment import assign
-from formflight.studies.compare import Run
-from formflight.studies.reconfigure_bench import BenchmarkRow, Instance
 from formflight.viz.figures import new_figure
+
+if TYPE_CHECKING:  # viz draws the studies' rows and never imports (or runs) the studies
+    from formflight.studies.compare import Run
+    from formflight.studies.reconfigure_bench import BenchmarkRow, Instance
 
 CONTROLLER_LABEL = {"lqr": "LQR-I", "smc": "SMC-PD"}
 CONTROLLER_COLOUR = {"lqr": "tab:blue", "smc": "tab:orange"}
