@@ -27,6 +27,7 @@ SUBPACKAGES = {
     "io",
     "metrics",
     "planning",
+    "report",
     "simulation",
     "studies",
     "viz",

@@ -63,6 +63,7 @@ _SUBPACKAGES = (
     "io",
     "metrics",
     "planning",
+    "report",
     "simulation",
     "studies",
     "viz",
