@@ -81,7 +81,7 @@ def _error(text: str) -> str:
         ("[vehicle]\nmass = inf\n", "vehicle.mass", "finite"),
         ('[vehicle]\nmass = "heavy"\n', "vehicle.mass", "number"),
         ("[controller.lqr]\nr = [1.0, 2.0]\n", "controller.lqr.r", "at least 4"),
-        ('[controller]\ntype = "pid"\n', "controller.type", "lqr"),
+        ('[controller]\ntype = "nope"\n', "controller.type", "lqr"),
         ("[sensor_noise]\nposition = -1.0\n", "sensor_noise.position", "greater than or equal"),
     ],
 )

@@ -24,6 +24,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import numba as nb
 import numpy as np
 
 from formflight.control.base import LQR, SMC, ControllerDesign
@@ -106,7 +107,8 @@ def register_controller(name: str, *, law: Any, design: DesignFunction) -> int:
         )
     if name in BUILTIN:
         raise InvalidArgumentError(f"controller name {name!r} is built in; choose another")
-    if not hasattr(law, "py_func"):
+    # Under NUMBA_DISABLE_JIT=1, njit hands back the Python function itself.
+    if not hasattr(law, "py_func") and not (nb.config.DISABLE_JIT and callable(law)):
         raise InvalidArgumentError(
             f"controller {name!r}: law must be a numba-compiled function (numba.njit)"
         )

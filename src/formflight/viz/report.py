@@ -1,7 +1,7 @@
 """The thesis report's pages drawn from its studies' data: figures, tables, ``index.html``.
 
-Each ``draw_*`` function takes what a ``formflight.studies.report.collect_*``
-function returned, writes that section's pictures under the report folder and
+Each ``draw_*`` function takes what its ``collect_*`` function in
+``formflight.studies.report`` returned, writes that section's pictures under the report folder and
 returns a :class:`Section` (an HTML fragment and the files it references,
 relatively); :func:`page` joins the sections into ``index.html``. Nothing here
 runs a simulation: ``formflight.report.build_report`` collects each section's
