@@ -108,7 +108,8 @@ def register_controller(name: str, *, law: Any, design: DesignFunction) -> int:
     if name in BUILTIN:
         raise InvalidArgumentError(f"controller name {name!r} is built in; choose another")
     # Under NUMBA_DISABLE_JIT=1, njit hands back the Python function itself.
-    if not hasattr(law, "py_func") and not (nb.config.DISABLE_JIT and callable(law)):
+    interpreted = bool(getattr(nb.config, "DISABLE_JIT", False))
+    if not hasattr(law, "py_func") and not (interpreted and callable(law)):
         raise InvalidArgumentError(
             f"controller {name!r}: law must be a numba-compiled function (numba.njit)"
         )
