@@ -94,7 +94,12 @@ LOADED = (
 def test_import_formflight_loads_no_numba_scipy_xarray_or_subpackage() -> None:
     loaded = fresh("import formflight; " + LOADED)
     assert not [m for m in loaded if not m.startswith("formflight")]
-    assert set(loaded) <= {"formflight", "formflight._cache", "formflight._version"}
+    assert set(loaded) <= {
+        "formflight",
+        "formflight._cache",
+        "formflight._lazy",
+        "formflight._version",
+    }
 
 
 @pytest.fixture(scope="module")

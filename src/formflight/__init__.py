@@ -28,10 +28,10 @@ saved and read back.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from formflight._cache import use_keyed_cache as _use_keyed_cache
+from formflight._lazy import lazy_getattr as _lazy_getattr
 from formflight._version import __version__
 
 # First of all: numba fixes a compiled function's cache folder when it decorates
@@ -99,16 +99,7 @@ if TYPE_CHECKING:  # the names for type checkers and editors; at run time __geta
     from formflight.simulation.run import run
 
 
-def __getattr__(name: str) -> Any:
-    """Import a public function, type or subpackage on first use (PEP 562)."""
-    if name in _OBJECTS:
-        value = getattr(importlib.import_module(_OBJECTS[name]), name)
-    elif name in _SUBPACKAGES:
-        value = importlib.import_module(f"formflight.{name}")
-    else:
-        raise AttributeError(f"module 'formflight' has no attribute {name!r}")
-    globals()[name] = value  # once imported, a plain attribute
-    return value
+__getattr__ = _lazy_getattr(__name__, _OBJECTS, _SUBPACKAGES)
 
 
 def __dir__() -> list[str]:

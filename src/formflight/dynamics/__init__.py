@@ -7,8 +7,9 @@ model and mixer compile with numba, which reading a result must not load.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from formflight._lazy import lazy_getattr as _lazy_getattr
 
 _HOMES = {
     "QuadParams": "formflight.dynamics.params",
@@ -38,16 +39,7 @@ if TYPE_CHECKING:
 _MODULES = ("deck", "layout", "linear", "mixer", "model", "params")
 
 
-def __getattr__(name: str) -> Any:
-    """Import a name or a module of the package on first use."""
-    if name in _HOMES:
-        value = getattr(importlib.import_module(_HOMES[name]), name)
-    elif name in _MODULES:
-        value = importlib.import_module(f"formflight.dynamics.{name}")
-    else:
-        raise AttributeError(f"module 'formflight.dynamics' has no attribute {name!r}")
-    globals()[name] = value
-    return value
+__getattr__ = _lazy_getattr(__name__, _HOMES, _MODULES)
 
 
 def __dir__() -> list[str]:
