@@ -34,6 +34,46 @@ SETPOINT_NAMES = ("x", "y", "z", "yaw")
 
 
 @dataclass(frozen=True)
+class LinkStats:
+    """What went over the links in a run (``planning.radio``).
+
+    Attributes
+    ----------
+    sent, delivered, lost, late : int
+        Packets per link listening: sent; arrived (``late`` of them after a newer
+        one, so discarded); lost. Packets in flight at the end are sent only.
+    age_mean_s, age_p95_s, age_max_s : float
+        Age of the parent packets the followers acted on, at each tick [s]:
+        mean, 95th percentile, largest (NaN when none was heard).
+    """
+
+    sent: int
+    delivered: int
+    lost: int
+    late: int
+    age_mean_s: float
+    age_p95_s: float
+    age_max_s: float
+
+    def as_attrs(self) -> dict[str, float]:
+        """Flat ``links_*`` attributes, for the netCDF file and JSON."""
+        return {f"links_{f.name}": getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_attrs(cls, attrs: dict[str, object]) -> LinkStats | None:
+        """The inverse of ``as_attrs``; None when the attributes hold no link counts."""
+        if "links_sent" not in attrs:
+            return None
+        counts = {"sent", "delivered", "lost", "late"}
+        values: dict[str, int | float] = {}
+        for f in dataclasses.fields(cls):
+            raw = attrs[f"links_{f.name}"]
+            number = float(raw)  # type: ignore[arg-type]
+            values[f.name] = int(number) if f.name in counts else number
+        return cls(**values)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
 class Event:
     """Something that happened in a run.
 
@@ -126,6 +166,8 @@ class SimResult:
     world x, y [m]; NaN where none."""
     on_deck: np.ndarray | None = None
     """(N,) bool: the drone came down on the deck."""
+    links: LinkStats | None = None
+    """Packet counts and the age of the data acted on; None for a run without links."""
 
     @property
     def n_drones(self) -> int:
@@ -240,6 +282,7 @@ class SimResult:
                 "seed": self.seed,
                 "settling_band": self.settling_band,
                 "formflight_version": self.version,
+                **({} if self.links is None else self.links.as_attrs()),
             },
         )
 

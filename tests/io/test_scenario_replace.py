@@ -13,6 +13,7 @@ from formflight.dynamics.deck import Deck
 from formflight.errors import ScenarioError
 from formflight.io.results import load, save
 from formflight.io.scenario import (
+    RadioFailure,
     RotorFailure,
     Wind,
     builtin_names,
@@ -21,7 +22,10 @@ from formflight.io.scenario import (
     scenario_of,
 )
 from formflight.io.schema import (
+    BurstSpec,
+    CommunicationSpec,
     ControllerSpec,
+    DroneLinksSpec,
     FailureDetectionSpec,
     FormationSpec,
     LandingSpec,
@@ -111,6 +115,12 @@ def _changed_everything() -> tuple[
         "winds": (Wind(0.2, 1.0, "gust", (0.0, 0.3, 0.0), (1, 2)),),
         "formation": FormationSpec(safe_distance=0.9, max_speed=1.5, coupling="loose"),
         "failure_detection": FailureDetectionSpec(latency=0.1),
+        "communication": CommunicationSpec(
+            delay=0.02,
+            burst=BurstSpec(p_bad=0.1, p_good=0.5),
+            drones=[DroneLinksSpec(ids=["B"], loss=0.2)],
+        ),
+        "radio_failures": (RadioFailure(1.2, 2, "send"),),
         "deck": Deck(position=(30.0, 0.0, 0.5), velocity=(0.5, 0.0), length=3.0, width=2.0),
     }
     return base, base.replace(**changes)
@@ -133,6 +143,9 @@ def test_every_replaced_field_is_seen_by_the_run_the_metrics_the_file_and_the_pl
     kinds = {(e.kind, e.drone) for e in res.events}
     assert ("rotor_failure", 3) in kinds and ("wind", -1) in kinds
     assert ("motor_cut", 3) in kinds  # C lost an engine: its attitude ran away
+    assert ("radio_failure", 2) in kinds  # B's radio stopped sending
+    # The links: delayed and lossy, so packets were lost and the data acted on was old.
+    assert res.links is not None and res.links.lost > 0 and res.links.age_mean_s >= 0.02
     # The metrics.
     metrics = summarize(res)
     assert metrics.swarm.collision_distance_m == 5.0

@@ -1,6 +1,7 @@
 """Fingerprints of every built-in scenario's run, to keep refactors bit-for-bit.
 
-``python -m tests.simulation.golden`` records them in ``tests/data/golden.json``
+``python -m tests.simulation.golden [--missing]`` records them (or only the runs
+not yet recorded) in ``tests/data/golden.json``
 from the code as it is; ``test_golden.py`` flies every built-in case again and
 compares. A fingerprint is the SHA-256 of each logged array's bytes plus the
 metrics as JSON, so a change in the last bit of any sample shows, and the
@@ -71,11 +72,17 @@ def platform() -> str:
     return f"{cpu}; Python {sys.version.split()[0]}; {versions}"
 
 
-def record(path: Path = GOLDEN) -> None:
-    golden = {key(*run): fingerprint(*run) for run in builtin_runs()}
+def record(path: Path = GOLDEN, missing_only: bool = False) -> None:
+    """Record every built-in run, or (``missing_only``) only those not yet recorded:
+    a new scenario's, leaving the others' records as they are."""
+    old = json.loads(path.read_text()) if missing_only and path.exists() else {}
+    if old and old.get("platform") != platform():
+        raise SystemExit(f"{path} was recorded on {old['platform']}, not here")
+    golden = {key(*run): old.get(key(*run)) or fingerprint(*run) for run in builtin_runs()}
     golden["platform"] = platform()  # type: ignore[assignment]
     path.write_text(json.dumps(golden, indent=1, sort_keys=True) + "\n")
 
 
 if __name__ == "__main__":
-    record(Path(sys.argv[1]) if len(sys.argv) > 1 else GOLDEN)
+    args = [a for a in sys.argv[1:] if a != "--missing"]
+    record(Path(args[0]) if args else GOLDEN, missing_only="--missing" in sys.argv)

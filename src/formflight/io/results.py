@@ -35,7 +35,7 @@ import xarray as xr
 from formflight._atomic import atomic_path
 from formflight.dynamics.params import QuadParams
 from formflight.errors import ResultFileError
-from formflight.result import FORMAT, FORMAT_VERSION, Event, SimResult
+from formflight.result import FORMAT, FORMAT_VERSION, Event, LinkStats, SimResult
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "load", "save", "to_dataset"]
 
@@ -163,6 +163,7 @@ def load(path: str | Path) -> SimResult:
         version=str(ds.attrs["formflight_version"]),
         case=str(ds.attrs.get("case", "nominal")),
         step_time=_optional_float(ds.attrs.get("step_time", np.nan)),
+        links=LinkStats.from_attrs(dict(ds.attrs)),
         # Files from before the deck lack these three.
         touchdown_horizontal_speed=_optional(ds, "touchdown_horizontal_speed"),
         touchdown_position=_optional(ds, "touchdown_position"),

@@ -24,6 +24,7 @@ from formflight.errors import FormflightError, ScenarioError
 from formflight.io.checks import before_end, check_scenario
 from formflight.io.formation import GeneratedDrone, drone_entries
 from formflight.io.schema import (
+    CommunicationSpec,
     ControllerSpec,
     DroneSpec,
     FailureDetectionSpec,
@@ -32,6 +33,7 @@ from formflight.io.schema import (
     MetricsSpec,
     MismatchSpec,
     NoiseSpec,
+    RadioFailureSpec,
     RotorFailureSpec,
     ScenarioSpec,
     SimulationSpec,
@@ -87,6 +89,15 @@ class RotorFailure:
 
 
 @dataclass(frozen=True)
+class RadioFailure:
+    """Drone ``drone`` (index) stops sending, receiving or both (``mode``) at ``time`` [s]."""
+
+    time: float
+    drone: int
+    mode: str
+
+
+@dataclass(frozen=True)
 class Wind:
     """A world force [N] on some drones (indices) from ``start`` to ``end`` [s]."""
 
@@ -117,6 +128,8 @@ class Scenario:
     winds: tuple[Wind, ...]
     formation: FormationSpec | None = None
     failure_detection: FailureDetectionSpec | None = None
+    communication: CommunicationSpec | None = None
+    radio_failures: tuple[RadioFailure, ...] = ()
     deck: Deck | None = None
     landing: LandingSpec | None = None
     case: str = "nominal"
@@ -458,9 +471,17 @@ def _resolve(spec: ScenarioSpec, source: str) -> Scenario:
     _check_formation(source, spec, entries, keys, drones, index)
     deck = _deck(source, spec, drones, keys)
     failures: list[RotorFailure] = []
+    radios: list[RadioFailure] = []
     winds: list[Wind] = []
     for k, ev in enumerate(spec.events):
-        if isinstance(ev, RotorFailureSpec):
+        if isinstance(ev, RadioFailureSpec):
+            before_end(source, f"events[{k}].time", ev.time, spec.duration)
+            if ev.drone not in index:
+                raise ScenarioError(
+                    f"no drone with id {ev.drone!r}", source=source, key=f"events[{k}].drone"
+                )
+            radios.append(RadioFailure(ev.time, index[ev.drone], ev.mode))
+        elif isinstance(ev, RotorFailureSpec):
             before_end(source, f"events[{k}].time", ev.time, spec.duration)
             if ev.drone not in index:
                 raise ScenarioError(
@@ -497,11 +518,80 @@ def _resolve(spec: ScenarioSpec, source: str) -> Scenario:
         winds=tuple(winds),
         formation=None if spec.formation is None else spec.formation.flight(),
         failure_detection=spec.failure_detection,
+        communication=_communication(source, spec, index),
+        radio_failures=tuple(radios),
         deck=deck,
         landing=spec.landing,
     )
     check_scenario(sc, keys)
     return sc
+
+
+def _communication(
+    source: str, spec: ScenarioSpec, index: dict[str, int]
+) -> CommunicationSpec | None:
+    """The ``[communication]`` table, its drone ids, ranges and timings checked."""
+    comm = spec.communication
+    if comm is None:
+        return None
+    dt = spec.simulation.dt_planner
+    periods = [("communication", comm.send_period)] + [
+        (f"communication.drones[{k}]", d.send_period) for k, d in enumerate(comm.drones)
+    ]
+    for key, period in periods:
+        if period is not None and period < dt - 1e-12:
+            raise ScenarioError(
+                f"{period} s is shorter than the planner period {dt} s "
+                "(a drone sends at most once per planner tick)",
+                source=source,
+                key=f"{key}.send_period",
+            )
+    longest = max([p for _, p in periods if p is not None] + [dt])
+    if comm.heartbeat_timeout <= longest:
+        raise ScenarioError(
+            f"{comm.heartbeat_timeout} s must exceed the longest send period ({longest} s), "
+            "or every drone is declared silent between two packets",
+            source=source,
+            key="communication.heartbeat_timeout",
+        )
+    if not comm.extrapolate_for <= comm.hold_after <= comm.land_after:
+        raise ScenarioError(
+            f"extrapolate_for ({comm.extrapolate_for} s) <= hold_after ({comm.hold_after} s) "
+            f"<= land_after ({comm.land_after} s) expected",
+            source=source,
+            key="communication.hold_after",
+        )
+    tables: list[tuple[str, Any]] = [("communication", comm)]
+    tables += [(f"communication.drones[{k}]", d) for k, d in enumerate(comm.drones)]
+    tables += [(f"communication.links[{k}]", d) for k, d in enumerate(comm.links)]
+    for key, table in tables:
+        if table.range_soft is not None and (
+            table.range is None or table.range_soft >= table.range
+        ):
+            raise ScenarioError(
+                "needs a range, and must be shorter than it", source=source, key=f"{key}.range_soft"
+            )
+    for k, d in enumerate(comm.drones):
+        for j, name in enumerate(d.ids):
+            if name not in index:
+                raise ScenarioError(
+                    f"no drone with id {name!r}",
+                    source=source,
+                    key=f"communication.drones[{k}].ids[{j}]",
+                )
+    for k, link in enumerate(comm.links):
+        for end in ("sender", "receiver"):
+            if getattr(link, end) not in index:
+                raise ScenarioError(
+                    f"no drone with id {getattr(link, end)!r}",
+                    source=source,
+                    key=f"communication.links[{k}].{end}",
+                )
+        if link.sender == link.receiver:
+            raise ScenarioError(
+                "a drone needs no link to itself", source=source, key=f"communication.links[{k}]"
+            )
+    return comm
 
 
 def _deck(

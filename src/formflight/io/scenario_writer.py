@@ -46,12 +46,18 @@ def scenario_dict(sc: Scenario) -> dict[str, Any]:
     ):
         if spec is not None:
             out[key] = spec.model_dump()
+    if sc.communication is not None:
+        out["communication"] = _communication(sc)
     if sc.deck is not None:
         out["deck"] = _deck(sc.deck)
     out["drones"] = {"list": [_drone(d, sc.model) for d in sc.drones]}
     events: list[dict[str, Any]] = [
         {"type": "rotor_failure", "time": f.time, "drone": ids[f.drone], "rotor": f.rotor + 1}
         for f in sc.rotor_failures
+    ]
+    events += [
+        {"type": "radio_failure", "time": f.time, "drone": ids[f.drone], "mode": f.mode}
+        for f in sc.radio_failures
     ]
     everyone = tuple(range(sc.n_drones))
     for w in sc.winds:
@@ -102,6 +108,16 @@ def _drone(d: DroneSetup, model: QuadParams) -> dict[str, Any]:
     }
     if plant:
         out["plant"] = plant
+    return out
+
+
+def _communication(sc: Scenario) -> dict[str, Any]:
+    comm = sc.communication
+    assert comm is not None
+    out = comm.model_dump(exclude_none=True, exclude={"drones", "links"})
+    # An override holds only the keys it changes: write just those.
+    out["drones"] = [d.model_dump(exclude_unset=True, exclude_none=True) for d in comm.drones]
+    out["links"] = [d.model_dump(exclude_unset=True, exclude_none=True) for d in comm.links]
     return out
 
 

@@ -29,20 +29,25 @@ from formflight.io.validation import key_and_problem, plain_data
 # one per table of the file.
 __all__ = [
     "SCHEMA_VERSION",
+    "BurstSpec",
+    "CommunicationSpec",
     "ControllerSpec",
     "DeckSpec",
     "DroneSpec",
+    "DroneLinksSpec",
     "DronesSpec",
     "EventSpec",
     "FailureDetectionSpec",
     "FormationSpec",
     "FormationTableSpec",
     "LQRSpec",
+    "LinkSpec",
     "LandingSpec",
     "MetricsSpec",
     "MismatchSpec",
     "NoiseSpec",
     "OscillationSpec",
+    "RadioFailureSpec",
     "RotorFailureSpec",
     "SMCSpec",
     "ScenarioSpec",
@@ -56,6 +61,7 @@ SCHEMA_VERSION = 1
 
 Positive = Annotated[float, Field(gt=0)]
 NonNegative = Annotated[float, Field(ge=0)]
+Probability = Annotated[float, Field(ge=0, le=1)]
 # Positions, offsets, sizes and speeds are bounded by 1,000 km (ours): farther than any
 # swarm flies, and near enough that squared distances stay far from overflow (at 1e300 m
 # the planner's neighbour search overflowed into a traceback).
@@ -337,6 +343,73 @@ class FailureDetectionSpec(_Strict):
     latency: NonNegative = 0.2
 
 
+class BurstSpec(_Strict):
+    """Bursty loss: the Gilbert-Elliott two-state chain, one step per packet.
+
+    ``p_bad`` and ``p_good`` are the good-to-bad and bad-to-good transition
+    probabilities per packet; ``loss_good`` and ``loss_bad`` the loss probability
+    in each state (Gilbert 1960, Elliott 1963; docs/communication.md).
+    """
+
+    p_bad: Probability
+    p_good: Annotated[float, Field(gt=0, le=1)]
+    loss_good: Probability = 0.0
+    loss_bad: Probability = 1.0
+
+
+class _LinkFields(_Strict):
+    """The link model's keys, none set: an override changes only the keys it gives."""
+
+    delay: NonNegative | None = None
+    jitter: NonNegative | None = None
+    loss: Probability | None = None
+    range: Positive | None = None
+    range_soft: Positive | None = None
+    burst: BurstSpec | None = None
+
+
+class DroneLinksSpec(_LinkFields):
+    """``[[communication.drones]]``: the links some drones send on, and their send period."""
+
+    ids: Annotated[list[str], Field(min_length=1)]
+    send_period: Positive | None = None
+
+
+class LinkSpec(_LinkFields):
+    """``[[communication.links]]``: the links between two drones (both ways unless
+    ``both_ways = false``); wins over ``[[communication.drones]]``."""
+
+    sender: str
+    receiver: str
+    both_ways: bool = True
+
+
+class CommunicationSpec(_Strict):
+    """``[communication]``: links between drones that can fail (``planning.radio``).
+
+    Without this table links are perfect. Every default is ours
+    (docs/communication.md): no delay and no loss, every drone sending at the
+    planner rate, and the contact rules of ``planning.radio.ContactRules``.
+    """
+
+    send_period: Positive | None = None  # s, default the planner period
+    desync: bool = True  # each drone's first packet at a random time within its period
+    delay: NonNegative = 0.0  # s
+    jitter: NonNegative = 0.0  # s, uniform on [0, jitter]
+    loss: Probability = 0.0
+    range: Positive | None = None  # m, none: no limit
+    range_soft: Positive | None = None  # m, where the delivery probability starts to fall
+    burst: BurstSpec | None = None
+    extrapolate_for: NonNegative = 0.3  # s
+    hold_after: NonNegative = 1.0  # s
+    land_after: Positive = 3.0  # s
+    land_speed: Positive = 0.3  # m/s
+    heartbeat_timeout: Positive = 0.5  # s
+    neighbour_radius: Positive = 3.0  # m
+    drones: list[DroneLinksSpec] = []
+    links: list[LinkSpec] = []
+
+
 class OscillationSpec(_Strict):
     """A sinusoidal deck motion ``amplitude * sin(2 pi frequency t + phase)``."""
 
@@ -387,6 +460,15 @@ class RotorFailureSpec(_Strict):
     rotor: Annotated[int, Field(ge=1, le=4)]
 
 
+class RadioFailureSpec(_Strict):
+    """``[[events]] type = "radio_failure"``: a drone's radio stops for good, it flies on."""
+
+    type: Literal["radio_failure"]
+    time: NonNegative
+    drone: str
+    mode: Literal["both", "send", "receive"] = "both"
+
+
 class WindSpec(_Strict):
     """``[[events]] type = "wind"``: a world force step or a 1-cos gust on some drones."""
 
@@ -404,7 +486,7 @@ class WindSpec(_Strict):
         return self
 
 
-EventSpec = Annotated[RotorFailureSpec | WindSpec, Field(discriminator="type")]
+EventSpec = Annotated[RotorFailureSpec | RadioFailureSpec | WindSpec, Field(discriminator="type")]
 
 
 class ScenarioSpec(_Strict):
@@ -423,6 +505,7 @@ class ScenarioSpec(_Strict):
     metrics: MetricsSpec = MetricsSpec()
     formation: FormationTableSpec | None = None
     failure_detection: FailureDetectionSpec | None = None
+    communication: CommunicationSpec | None = None
     deck: DeckSpec | None = None
     landing: LandingSpec | None = None
     drones: DronesSpec | None = None  # required unless [formation] generates the drones

@@ -1,9 +1,9 @@
 """Metrics of an engine failure and the reformation around it (Publication IV).
 
 Computed after the run from the result alone: the scheduled ``rotor_failure``
-events (the truth, which the planner never saw), the planner's
-``failure_detected`` and ``slot_move`` events, the scenario's formation tree
-and the logged positions. Definitions (ours; ``docs/failures.md``):
+and ``radio_failure`` events (the truth, which the planner never saw), the
+planner's ``failure_detected``, ``radio_lost`` and ``slot_move`` events,
+the scenario's formation tree and the logged positions. Definitions (ours; ``docs/failures.md``):
 
 - **formation error** at a sample: the largest distance of a drone in the
   formation from its slot, the slot placed on the formation leader's measured
@@ -60,9 +60,13 @@ class FailureMetrics:
         return json_ready(self)
 
 
+# Scheduled faults (the truth) and the planner's detections of them.
+FAULTS = ("rotor_failure", "radio_failure")
+
+
 def has_failure(result: SimResult) -> bool:
-    """Whether the run had a scheduled engine failure."""
-    return any(e.kind == "rotor_failure" for e in result.events)
+    """Whether the run had a scheduled engine or radio failure."""
+    return any(e.kind in FAULTS for e in result.events)
 
 
 def failure_metrics(
@@ -76,7 +80,9 @@ def failure_metrics(
     Parameters
     ----------
     result : SimResult
-        A run with at least one ``rotor_failure`` event; the first is reported.
+        A run with at least one ``rotor_failure`` or ``radio_failure`` event; the
+        first is reported, and a detection (``failure_detected`` or ``radio_lost``)
+        of any other drone is a false alarm.
     collision_distance : float
         Centre distance below which two drones collide [m].
     threshold : float
@@ -85,12 +91,12 @@ def failure_metrics(
         How long the error must stay at or below ``threshold`` [s].
     """
     # Here, not at the top: planning.recovery imports the simulator, which imports this.
-    from formflight.planning.recovery import FAILURE_DETECTED, SLOT_MOVE, parse_move
+    from formflight.planning.recovery import FAILURE_DETECTED, RADIO_LOST, SLOT_MOVE, parse_move
 
-    failures = [e for e in result.events if e.kind == "rotor_failure"]
+    failures = [e for e in result.events if e.kind in FAULTS]
     truth = sorted({e.drone for e in failures})
     first = failures[0]
-    detected = [e for e in result.events if e.kind == FAILURE_DETECTED]
+    detected = [e for e in result.events if e.kind in (FAILURE_DETECTED, RADIO_LOST)]
     hits = [e.time for e in detected if e.drone == first.drone]
     t_detect = hits[0] if hits else math.nan
     false_alarms = sum(e.drone not in truth for e in detected)

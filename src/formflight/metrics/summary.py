@@ -10,6 +10,7 @@ import numpy as np
 
 from formflight.io.scenario import scenario_of
 from formflight.metrics import energy, separation
+from formflight.metrics.communication import LinkMetrics, link_metrics
 from formflight.metrics.failure import FailureMetrics, failure_metrics, has_failure
 from formflight.metrics.jsonable import json_ready
 from formflight.metrics.landing import LandingMetrics, landing_metrics
@@ -67,12 +68,14 @@ class SwarmMetrics:
 
 @dataclass(frozen=True)
 class Metrics:
-    """Swarm and per-drone metrics of one run; ``failure`` only for a run with an engine failure."""
+    """Swarm and per-drone metrics of one run; ``failure`` only for a run with an engine
+    failure, ``links`` only for one whose links are not perfect."""
 
     swarm: SwarmMetrics
     drones: tuple[DroneMetrics, ...]
     failure: FailureMetrics | None = None
     landing: LandingMetrics | None = None
+    links: LinkMetrics | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """``{"swarm": {...}, "drones": [{...}, ...]}`` for JSON, NaN and inf as None.
@@ -84,6 +87,8 @@ class Metrics:
             swarm |= self.failure.to_dict()
         if self.landing is not None:
             swarm |= self.landing.to_dict()
+        if self.links is not None:
+            swarm |= self.links.to_dict()
         return {"swarm": swarm, "drones": [d.to_dict() for d in self.drones]}
 
 
@@ -184,7 +189,9 @@ def summarize(result: SimResult, collision_distance: float | None = None) -> Met
         pads = [d.pad for d in scenario.drones]
         if all(p is not None for p in pads):
             landing = landing_metrics(result, np.array(pads))
-    return Metrics(swarm=swarm, drones=drones, failure=failure, landing=landing)
+    return Metrics(
+        swarm=swarm, drones=drones, failure=failure, landing=landing, links=link_metrics(result)
+    )
 
 
 def _swarm_settling(step: StepMetrics) -> tuple[float, float]:

@@ -31,6 +31,7 @@ import numpy as np
 
 from formflight.dynamics import layout as L
 from formflight.errors import InvalidArgumentError
+from formflight.planning.radio import Radio
 
 if TYPE_CHECKING:
     from formflight.result import Event
@@ -164,7 +165,11 @@ class Inbox:
     own_state : ndarray (N, 12)
         Each drone's own state estimate, eq. (7).
     messages : Messages
-        What each drone heard on its links (``Planner.links``); none by default.
+        What each drone heard on its links (``Planner.links``) by the start of the
+        tick: state and flown setpoint of the newest packet on each; none by default.
+    radio : planning.radio.Radio
+        The message layer, for what drones tell each other during the tick
+        (``listen``, ``receive``, ``publish``); built by hand, perfect links.
 
     Examples
     --------
@@ -184,6 +189,15 @@ class Inbox:
     time: float
     own_state: np.ndarray
     messages: Messages = NO_MESSAGES
+    radio: Radio = None  # type: ignore[assignment]  # set in __post_init__
+
+    def __post_init__(self) -> None:
+        if self.radio is None:
+            # Built by hand: perfect links, this tick's packets (flown setpoints unknown).
+            radio = Radio(self.n_drones)
+            flying = np.full((self.n_drones, L.N_SETPOINT), np.nan)
+            radio.begin_tick(self.time, self.own_state, flying)
+            object.__setattr__(self, "radio", radio)
 
     @property
     def n_drones(self) -> int:

@@ -68,6 +68,25 @@ def climb_rate(state: np.ndarray) -> np.ndarray:
     )
 
 
+def world_velocity(state: np.ndarray) -> np.ndarray:
+    """World velocity, eq. (5): the body velocities rotated to the world, ``(N, 3)`` [m/s]."""
+    th, ph, ps = state[:, L.THETA], state[:, L.PHI], state[:, L.PSI]
+    sth, cth, sph, cph = np.sin(th), np.cos(th), np.sin(ph), np.cos(ph)
+    sps, cps = np.sin(ps), np.cos(ps)
+    vx, vy, vz = state[:, L.VX], state[:, L.VY], state[:, L.VZ]
+    return np.column_stack(
+        [
+            cps * cth * vx
+            + (-sps * cph + cps * sth * sph) * vy
+            + (sps * sph + cps * sth * cph) * vz,
+            sps * cth * vx
+            + (cps * cph + sps * sth * sph) * vy
+            + (-cps * sph + sps * sth * cph) * vz,
+            sth * vx - cth * sph * vy - cth * cph * vz,
+        ]
+    )
+
+
 class FailureDetector:
     """Declares drones failed from their broadcast states, one row per drone.
 
@@ -89,19 +108,30 @@ class FailureDetector:
         sinking = -climb_rate(state) > s.descent_speed
         return (tilt(state) > s.tilt) | (below & sinking)
 
-    def update(self, time: float, state: np.ndarray, setpoint: np.ndarray) -> np.ndarray:
+    def update(
+        self,
+        time: float | np.ndarray,
+        state: np.ndarray,
+        setpoint: np.ndarray,
+        seen: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Indices of the drones declared failed at this tick, ``(K,)``.
 
         Parameters
         ----------
-        time : float
-            Tick time [s].
+        time : float or ndarray (N,)
+            When each state was measured: the tick, or each packet's send time [s]
+            (a packet seen again changes nothing).
         state : ndarray (N, 12)
             Each drone's broadcast state, eq. (7).
         setpoint : ndarray (N, 4)
-            The setpoints the drones were last given.
+            The setpoint each drone was flying then.
+        seen : ndarray (N,) of bool, optional
+            Drones someone has heard from; the others are not judged (default all).
         """
         bad = self.anomalous(state, setpoint) & ~self.failed
+        if seen is not None:
+            bad &= seen
         self._since = np.where(bad, np.minimum(self._since, time), np.inf)
         # A hair under the latency: tick times are sums of floats.
         new = bad & (time - self._since >= self.settings.latency - 1e-9)

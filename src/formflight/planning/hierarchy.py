@@ -49,14 +49,18 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from formflight.dynamics import layout as L
 from formflight.errors import InvalidArgumentError
-from formflight.planning.base import NO_LINKS, Inbox, Links, Planner
+from formflight.planning.base import Inbox, Links, Planner
+from formflight.planning.detection import world_velocity
+from formflight.planning.radio import IN_FORMATION, OUT, ContactRules, Heard, Radio
+
+_EPS = 1e-9  # tick times are sums of floats
 
 if TYPE_CHECKING:
     from formflight.result import Event
@@ -232,8 +236,26 @@ def conflicts(points: np.ndarray, distance: float) -> np.ndarray:
     return np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
 
 
+@runtime_checkable
+class Reporting(Protocol):
+    """A leader planner that needs one number from every drone, aggregated up the tree.
+
+    Each drone computes ``report(inbox)[i]`` from what it measures itself, and sends
+    up the largest of its own and its children's last reports; the leader's total is
+    handed to ``reported`` before its ``setpoints`` are asked for.
+    """
+
+    def report(self, inbox: Inbox) -> np.ndarray: ...
+
+    def reported(self, value: float) -> None: ...
+
+
 class HierarchyPlanner:
     """Setpoints for a leader-follower tree under the safe travel distance rule.
+
+    Every follower decides from the packets it holds (``planning.radio``): its
+    parent's state, setpoint, target and anchor, as new as its link allows
+    (docs/communication.md says how a follower acts on old news).
 
     Parameters
     ----------
@@ -249,6 +271,8 @@ class HierarchyPlanner:
         Travel speed limit of a setpoint [m/s].
     safe_distance : float
         Least distance between any two setpoints [m].
+    rules : ContactRules, optional
+        How drones act on old news; only read when links are not perfect.
     """
 
     def __init__(
@@ -259,6 +283,7 @@ class HierarchyPlanner:
         dt: float,
         max_speed: float,
         safe_distance: float,
+        rules: ContactRules | None = None,
     ) -> None:
         self._leader = leader_planner
         # The leader planner's row that holds the mission; a promoted leader flies it.
@@ -266,6 +291,7 @@ class HierarchyPlanner:
         self._dt = dt
         self.max_speed = max_speed
         self.safe_distance = safe_distance
+        self.rules = rules or ContactRules()
         self._sp = np.array(initial_setpoints, dtype=float)
         n = tree.n_drones
         # Where each drone stood when its target last moved, and that target.
@@ -273,23 +299,39 @@ class HierarchyPlanner:
         self._target = self._sp[:, :3].copy()
         # Drones on their way to a new slot (rule 5).
         self._transit = np.zeros(n, dtype=bool)
+        # Contact: when each drone last heard its parent, whether it has left the
+        # formation and since when, and the drones declared silent (and when).
+        self._heard_at = np.zeros(n)
+        self.status = np.full(n, IN_FORMATION, dtype=np.int64)
+        self._out_since = np.full(n, np.inf)
+        self._silent_at = np.full(n, np.nan)
+        self._slots = tree.formation_offsets()  # the slots the neighbour links are drawn on
+        self._neighbours = False
+        self._now = 0.0
         self.rewire(tree)
 
     @property
     def links(self) -> Links:
-        """None: a follower reads its parent's broadcast from the inbox's ``own_state`` rows."""
-        return NO_LINKS
+        """Parent to child and child to parent, falling drones to everyone, and neighbours.
+
+        Neighbour links (drones whose slots lie within ``rules.neighbour_radius``) are
+        listened to only when the links are not perfect: with perfect links every
+        drone knows every setpoint of the tick.
+        """
+        return self._links
 
     @property
     def events(self) -> Sequence[Event]:
         """The leader planner's decisions."""
         return self._leader.events
 
-    def rewire(self, tree: FormationTree, movers: Sequence[int] = ()) -> None:
+    def rewire(self, tree: FormationTree, movers: Sequence[int] = (), silent: Sequence[int] = ()
+               ) -> None:  # fmt: skip
         """Fly ``tree`` from the next tick on; ``movers`` are drones sent to a new slot.
 
-        The leader planner's mission row stays that of the first tree's leader,
-        so a promoted leader takes over the mission.
+        ``silent`` are drones detached because nothing is heard from them (their
+        obstacle is predicted, rule 4). The leader planner's mission row stays that of
+        the first tree's leader, so a promoted leader takes over the mission.
         """
         self.tree = tree
         self._levels = tree.levels()
@@ -298,11 +340,54 @@ class HierarchyPlanner:
         self._priority = np.empty(n, dtype=np.int64)
         self._priority[rank] = np.arange(n)
         self._transit[list(movers)] = True
+        self._silent_at[list(silent)] = self._now
+        self._build_links()
+
+    def _build_links(self) -> None:
+        tree = self.tree
+        n = tree.n_drones
+        child = np.flatnonzero(tree.parent >= 0)
+        par = tree.parent[child]
+        gone = np.flatnonzero(~tree.active)
+        alive = np.flatnonzero(tree.active)
+        parts_r = [child, par, np.tile(alive, gone.size)]
+        parts_s = [par, child, np.repeat(gone, alive.size)]
+        if self._neighbours:
+            slots = self._slots[alive]
+            near = conflicts(slots, self.rules.neighbour_radius)
+            a, b = alive[near[:, 0]], alive[near[:, 1]]
+            parts_r += [a, b]
+            parts_s += [b, a]
+        receiver, sender = np.concatenate(parts_r), np.concatenate(parts_s)
+        self._links = Links(receiver, sender)
+        m = child.size
+        self._down = np.full(n, -1, dtype=np.int64)  # row of each drone's link from its parent
+        self._down[child] = np.arange(m)
+        self._up = m + np.arange(m)  # rows child -> parent
+        self.tree_rows = np.arange(2 * m)  # parent to child, then child to parent
+        first_nb = 2 * m + gone.size * alive.size
+        self._obstacle_rows = np.arange(2 * m, first_nb).reshape(gone.size, alive.size)
+        nb = np.arange(first_nb, receiver.size)
+        self._nb_rows = nb
+        # Whoever listens to a drone watches it: its tree neighbours and, with links
+        # that are not perfect, its neighbours.
+        self.watch_rows = np.concatenate([self.tree_rows, nb])
+        key = receiver[nb] * n + sender[nb]
+        self._nb_order = np.argsort(key)
+        self._nb_keys = key[self._nb_order]
 
     def setpoints(self, inbox: Inbox) -> np.ndarray:
         """One planner tick: targets down the tree, travel limit, separation guard."""
+        radio = inbox.radio
+        if not radio.perfect and not self._neighbours:
+            self._neighbours = True
+            self._build_links()
+        radio.listen(self._links.receiver, self._links.sender, self._links)
         tree = self.tree
+        t = self._now = inbox.time
         own_pos = L.pos(inbox.own_state)
+        if isinstance(self._leader, Reporting):
+            self._report_up(inbox, self._leader)
         leader_row = self._leader.setpoints(inbox)
         prev = self._sp
         new = prev.copy()
@@ -312,14 +397,13 @@ class HierarchyPlanner:
                 target = leader_row[[self._mission], :3]
                 new[members, 3] = leader_row[self._mission, 3]
             else:
-                par = tree.parent[members]
-                # The parent's broadcast: its measured position, its setpoint just published,
-                # or, while it travels to a new slot, that slot (rule 5).
-                source = np.where(tree.tight[members, None], own_pos[par], new[par, :3])
-                source = np.where(self._transit[par, None], self._target[par], source)
-                target = source + tree.offset[members]
-                new[members, 3] = new[par, 3]
-                target = self._hold_until_parent_moved(members, par, own_pos, target)
+                heard = radio.receive(self._down[members], acted=True)
+                target, yaw = self._follow(members, heard, prev, t)
+                new[members, 3] = yaw
+            leaving = self.status[members] == OUT
+            if np.any(leaving):
+                target = target.copy()
+                target[leaving] = self._leaving(members[leaving], prev, t)
             # A jump (a new waypoint upstream), not the smooth drift of a ramp.
             moved = np.linalg.norm(target - self._target[members], axis=1) > step + 1e-9
             self._anchor[members[moved]] = own_pos[members[moved]]
@@ -328,19 +412,107 @@ class HierarchyPlanner:
             dist = np.linalg.norm(delta, axis=1, keepdims=True)
             scale = np.minimum(1.0, step / np.maximum(dist, 1e-12))
             new[members, :3] = prev[members, :3] + delta * scale
-        for obstacle in own_pos[~tree.active]:
-            new = self._clear_of_falling(prev, new, obstacle)
-        self._sp = self._guard(prev, new)
+            radio.publish(
+                members, plan=new[members], target=self._target[members],
+                anchor=self._anchor[members], transit=self._transit[members],
+                status=self.status[members], level=k,
+            )  # fmt: skip
+        self._fly_detached(new, prev, t, radio)
+        for j, rows in zip(np.flatnonzero(~tree.active), self._obstacle_rows, strict=True):
+            new = self._clear_of_obstacle(prev, new, int(j), radio.receive(rows), t)
+        self._sp = self._guard(prev, new) if radio.perfect else self._guard_known(prev, new, radio)
         arrived = np.linalg.norm(self._sp[:, :3] - self._target, axis=1) < 1e-9
         self._transit &= ~arrived
         return self._sp.copy()
 
+    def _follow(
+        self, members: np.ndarray, heard: Heard, prev: np.ndarray, t: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Each follower's target and yaw from its parent's newest packet.
+
+        Fresh (sent this tick): the parent's broadcast as ideal links give it. Up to
+        ``extrapolate_for`` old: moved on at the parent's last velocity. Older, or from
+        a parent out of the formation: hold the setpoint. Nothing for ``land_after``:
+        leave the formation.
+        """
+        tree = self.tree
+        r = self.rules
+        self._heard_at[members] = np.maximum(self._heard_at[members], heard.sent_at)
+        age = heard.age
+        ppos = heard.state[:, L.POS]
+        source = np.where(tree.tight[members, None], ppos, heard.plan[:, :3])
+        source = np.where(heard.transit[:, None], heard.target, source)
+        stale = age > _EPS
+        if np.any(stale):
+            drift = world_velocity(heard.state[stale]) * age[stale, None]
+            ppos = ppos.copy()
+            ppos[stale] += drift
+            source[stale] += np.where(heard.transit[stale, None], 0.0, drift)
+        target = source + tree.offset[members]
+        target = self._hold_until_parent_moved(members, ppos, heard.anchor, heard.target, target)
+        yaw = heard.plan[:, 3]
+        hold = (age > r.extrapolate_for) | (heard.status == OUT) | ~heard.heard
+        if np.any(hold):
+            target[hold] = prev[members[hold], :3]
+            yaw = np.where(hold, prev[members, 3], yaw)
+        lost = (t - self._heard_at[members] > r.land_after) & (self.status[members] != OUT)
+        self._leave(members[lost], t)
+        return target, yaw
+
+    def _leave(self, drones: np.ndarray, t: float) -> None:
+        self.status[drones] = OUT
+        self._out_since[drones] = np.minimum(self._out_since[drones], t)
+
+    def _leaving(self, drones: np.ndarray, prev: np.ndarray, t: float) -> np.ndarray:
+        """Targets of drones out of the formation: hover ``hold_after``, then go down."""
+        out = prev[drones, :3].copy()
+        down = t - self._out_since[drones] >= self.rules.hold_after - _EPS
+        out[down, 2] -= self.rules.land_speed * self._dt
+        return out
+
+    def _fly_detached(self, new: np.ndarray, prev: np.ndarray, t: float, radio: Radio) -> None:
+        """Detached drones that still fly on their own: leave when told, or when deaf."""
+        gone = np.flatnonzero(~self.tree.active & ~np.isnan(self._silent_at))
+        if gone.size == 0:
+            return
+        told = radio.can_receive(t)[gone]
+        deaf_long = t - self._heard_at[gone] > self.rules.land_after
+        self._leave(gone[(told | deaf_long) & (self.status[gone] != OUT)], t)
+        out = gone[self.status[gone] == OUT]
+        new[out, :3] = self._leaving(out, prev, t)
+        self._target[out] = new[out, :3]
+
+    def _report_up(self, inbox: Inbox, leader: Reporting) -> None:
+        """Every drone's number, the largest below each, level by level up to the leader."""
+        radio = inbox.radio
+        own = np.asarray(leader.report(inbox), dtype=np.float64)
+        tree = self.tree
+        total = own.copy()
+        for k in range(len(self._levels) - 1, -1, -1):
+            members = self._levels[k]
+            if k + 1 < len(self._levels):
+                below = self._levels[k + 1]
+                heard = radio.receive(self._up_of(below))
+                value = np.where(heard.heard, heard.report, -np.inf)
+                np.maximum.at(total, tree.parent[below], value)
+            radio.publish(members, report=total[members])
+        leader.reported(float(total[tree.root]))
+
+    def _up_of(self, drones: np.ndarray) -> np.ndarray:
+        """Rows of the links from ``drones`` to their parents."""
+        return self._up[self._down[drones]]
+
     def _hold_until_parent_moved(
-        self, members: np.ndarray, par: np.ndarray, own_pos: np.ndarray, target: np.ndarray
+        self,
+        members: np.ndarray,
+        parent_pos: np.ndarray,
+        parent_anchor: np.ndarray,
+        parent_target: np.ndarray,
+        target: np.ndarray,
     ) -> np.ndarray:
         """Keep a follower's old target until its parent has travelled the safe distance."""
-        travelled = np.linalg.norm(own_pos[par] - self._anchor[par], axis=1)
-        parent_settled = np.linalg.norm(self._target[par] - own_pos[par], axis=1) < 1e-3
+        travelled = np.linalg.norm(parent_pos - parent_anchor, axis=1)
+        parent_settled = np.linalg.norm(parent_target - parent_pos, axis=1) < 1e-3
         go = (travelled >= self.safe_distance) | parent_settled | self.tree.tight[members]
         return np.where(go[:, None], target, self._target[members])
 
@@ -366,16 +538,38 @@ class HierarchyPlanner:
                 return out
             out[moved, :3] = prev[moved, :3]
 
-    def _clear_of_falling(
-        self, prev: np.ndarray, new: np.ndarray, obstacle: np.ndarray
+    def _clear_of_obstacle(
+        self, prev: np.ndarray, new: np.ndarray, drone: int, heard: Heard, t: float
     ) -> np.ndarray:
-        """Rule 4: keep setpoints out of the cylinder below and around a falling drone."""
+        """Rule 4 around detached ``drone``, from the newest packet any drone holds of it.
+
+        A falling drone is where it says it is. A silent one (detached for silence) is
+        predicted by the rules it follows (``ContactRules``): within the distance it can
+        have drifted, hovering until it has had time to leave, then going down at
+        ``land_speed``.
+        """
+        if not np.any(heard.heard):
+            return new
+        row = int(np.argmax(heard.sent_at))
+        centre = heard.state[row, L.POS]
         r = self.safe_distance
+        rules = self.rules
+        if np.isnan(self._silent_at[drone]) or t - heard.sent_at[row] <= rules.heartbeat_timeout:
+            return self._clear_of_falling(prev, new, centre, r, centre[2] + r)
+        radius = r + self.max_speed * (rules.heartbeat_timeout + rules.extrapolate_for)
+        down_from = self._silent_at[drone] + rules.land_after + rules.hold_after
+        top = centre[2] + radius - rules.land_speed * max(0.0, t - down_from)
+        return self._clear_of_falling(prev, new, centre, radius, top)
+
+    def _clear_of_falling(
+        self, prev: np.ndarray, new: np.ndarray, obstacle: np.ndarray, r: float, top: float
+    ) -> np.ndarray:
+        """Rule 4: keep setpoints out of the cylinder of radius ``r`` below ``top`` [m]."""
         ids = np.flatnonzero(self.tree.active)
 
         def inside(sp: np.ndarray) -> np.ndarray:
             radial = np.linalg.norm(sp[:, :2] - obstacle[:2], axis=1)
-            return (radial < r) & (sp[:, 2] < obstacle[2] + r)
+            return (radial < r) & (sp[:, 2] < top)
 
         was_in = inside(prev[ids])
         out = new.copy()
@@ -389,3 +583,64 @@ class HierarchyPlanner:
         out[stuck, :2] = prev[stuck, :2] + self.max_speed * self._dt * away
         out[stuck, 2] = prev[stuck, 2]
         return out
+
+    def _guard_known(self, prev: np.ndarray, new: np.ndarray, radio: Radio) -> np.ndarray:
+        """The separation guard of ``_guard`` on what each drone knows of its neighbours.
+
+        Drone ``a`` sees a conflict with neighbour ``b`` when its moved setpoint comes
+        closer than the safe distance to what it knows of ``b``'s: ``b``'s setpoint of
+        this tick if ``b``'s packet of this tick reached it (zero delay: the drones
+        exchange their moves within the tick, as ``_guard`` assumes of everyone), else
+        ``b``'s last known setpoint moved on at its last rate, for packets up to
+        ``heartbeat_timeout`` old. A drone holds when it sees a conflict with one of
+        higher priority; if conflicts remain, every drone that moved and sees one holds.
+        With old news two setpoints can come closer than the safe distance; a move
+        that takes them apart is then no conflict, so neither is held for good.
+        Drones that do not hear each other are not guarded against each other.
+        """
+        out = new.copy()
+        ids = np.flatnonzero(self.tree.active)
+        heard = radio.receive(self._nb_rows)
+        rows = self._nb_rows
+        viewer = self._links.receiver[rows]
+        other = self._links.sender[rows]
+        fresh = heard.heard & (heard.age <= _EPS)
+        stale = heard.heard & ~fresh & (heard.age <= self.rules.heartbeat_timeout)
+        rate = (heard.plan[:, :3] - heard.flown[:, :3]) / self._dt
+        speed = np.linalg.norm(rate, axis=1, keepdims=True)
+        rate *= np.minimum(1.0, self.max_speed / np.maximum(speed, 1e-12))
+        guess = heard.plan[:, :3] + rate * np.where(stale, heard.age, 0.0)[:, None]
+        s_view, s_other, s_guess = viewer[stale], other[stale], guess[stale]
+        n = self.tree.n_drones
+
+        def seen() -> tuple[np.ndarray, np.ndarray]:
+            pairs = ids[conflicts(out[ids, :3], self.safe_distance)]
+            a = np.concatenate([pairs[:, 0], pairs[:, 1]])
+            b = np.concatenate([pairs[:, 1], pairs[:, 0]])
+            linked = np.zeros(a.size, dtype=bool)
+            if self._nb_keys.size and a.size:
+                key = a * n + b
+                pos = np.minimum(np.searchsorted(self._nb_keys, key), self._nb_keys.size - 1)
+                linked = (self._nb_keys[pos] == key) & fresh[self._nb_order[pos]]
+            # Closer than safe, and closer than before: moving apart is always allowed.
+            before = np.linalg.norm(prev[a, :3] - prev[b, :3], axis=1)
+            closer = np.linalg.norm(out[a, :3] - out[b, :3], axis=1) < before
+            ok = linked & closer
+            d_new = np.linalg.norm(out[s_view, :3] - s_guess, axis=1)
+            d_before = np.linalg.norm(prev[s_view, :3] - s_guess, axis=1)
+            close = (d_new < self.safe_distance) & (d_new < d_before)
+            return (np.concatenate([a[ok], s_view[close]]),
+                    np.concatenate([b[ok], s_other[close]]))  # fmt: skip
+
+        for _ in range(3):
+            v, o = seen()
+            if v.size == 0:
+                return out
+            lower = v[self._priority[v] > self._priority[o]]
+            out[lower, :3] = prev[lower, :3]
+        while True:
+            v, _ = seen()
+            moved = v[np.any(out[v, :3] != prev[v, :3], axis=1)]
+            if moved.size == 0:
+                return out
+            out[moved, :3] = prev[moved, :3]

@@ -254,6 +254,7 @@ class LandingGuidance(PlannerBase):
         self._aligned_since = math.inf
         self.descent_start = math.nan
         self._integral = np.zeros(2)
+        self._worst_pad_error = math.inf  # until the drones have reported
         self._home: np.ndarray | None = None
         self._climbed = False
         self._deck_top = -math.inf
@@ -294,6 +295,16 @@ class LandingGuidance(PlannerBase):
         old = compensated_pad(*self._previous, t)
         return old + alpha * (new - old)
 
+    def report(self, inbox: Inbox) -> np.ndarray:
+        """Each drone's horizontal distance to its own pad ``(N,)`` [m], from its own
+        estimate and its own sight of the deck (``planning.hierarchy.Reporting``)."""
+        centre = self.deck.state(inbox.time)[[DS_X, DS_Y]]
+        return np.linalg.norm(centre + self.pads - inbox.own_state[:, [L.X, L.Y]], axis=1)
+
+    def reported(self, value: float) -> None:
+        """The largest pad error in the formation, as it reached the leader [m]."""
+        self._worst_pad_error = value
+
     def setpoints(self, inbox: Inbox) -> np.ndarray:
         """The leader's setpoint for this tick, in row ``leader`` of an ``(N, 4)`` array."""
         t = inbox.time
@@ -312,12 +323,10 @@ class LandingGuidance(PlannerBase):
         if self.phase == APPROACH and near:
             self.phase = ALIGN
         if self.phase == ALIGN:
-            # Every drone over its own pad: each reports it up the tree (here, read
-            # from the rows of the inbox, each from that drone's own estimate).
-            over = centre[:2] + self.pads - inbox.own_state[:, [L.X, L.Y]]
+            # Every drone over its own pad: the largest pad error, reported up the tree.
             aligned = bool(
                 np.linalg.norm(error) <= spec.align_tolerance
-                and np.linalg.norm(over, axis=1).max() <= spec.formation_tolerance
+                and self._worst_pad_error <= spec.formation_tolerance
             )
             self._aligned_since = min(self._aligned_since, t) if aligned else math.inf
             if t - self._aligned_since >= spec.align_time and self.converged:

@@ -35,7 +35,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from formflight.dynamics import layout as L
 from formflight.errors import InvalidArgumentError
-from formflight.planning.base import Inbox, PlannerBase
+from formflight.planning.base import Inbox, Links
 from formflight.planning.detection import (
     DetectorSettings,
     FailureDetector,
@@ -43,12 +43,14 @@ from formflight.planning.detection import (
     tilt,
 )
 from formflight.planning.hierarchy import DETACHED, FormationTree, HierarchyPlanner
+from formflight.planning.radio import OUT, Heard
 from formflight.result import Event
 
 if TYPE_CHECKING:
     from formflight.io.scenario import Scenario
 
 FAILURE_DETECTED = "failure_detected"
+RADIO_LOST = "radio_lost"
 SLOT_MOVE = "slot_move"
 
 
@@ -144,8 +146,59 @@ def parse_move(event: Event, names: tuple[str, ...]) -> SlotMove:
     return SlotMove(event.drone, names.index(slot_from), names.index(slot_to), float(distance))
 
 
-class RecoveringPlanner(PlannerBase):
-    """A ``HierarchyPlanner`` that detects engine failures and reforms around them.
+@dataclass(frozen=True)
+class View:
+    """What the swarm knows of each drone: the newest packet any tree neighbour holds.
+
+    Attributes
+    ----------
+    seen : ndarray (N,) of bool
+        Someone has heard from it.
+    sent_at : ndarray (N,)
+        When that packet was sent [s] (-inf if never).
+    state, flown : ndarray (N, 12), (N, 4)
+        Its state and the setpoint it was flying then.
+    status : ndarray (N,) of int
+        ``planning.radio.IN_FORMATION`` or ``OUT``.
+    """
+
+    seen: np.ndarray
+    sent_at: np.ndarray
+    state: np.ndarray
+    flown: np.ndarray
+    status: np.ndarray
+
+
+def newest_view(heard: Heard, n_drones: int) -> View:
+    """Per sender, the newest of the packets ``heard`` (any link)."""
+    seen = np.zeros(n_drones, dtype=bool)
+    sent_at = np.full(n_drones, -np.inf)
+    state = np.full((n_drones, L.N_STATE), np.nan)
+    flown = np.full((n_drones, L.N_SETPOINT), np.nan)
+    status = np.full(n_drones, OUT, dtype=np.int64)
+    got = np.flatnonzero(heard.heard)
+    order = got[np.lexsort((heard.sent_at[got], heard.sender[got]))]
+    snd = heard.sender[order]
+    last = order[np.append(snd[1:] != snd[:-1], True)] if order.size else order
+    who = heard.sender[last]
+    seen[who] = True
+    sent_at[who] = heard.sent_at[last]
+    state[who] = heard.state[last]
+    flown[who] = heard.flown[last]
+    status[who] = heard.status[last]
+    return View(seen, sent_at, state, flown, status)
+
+
+class RecoveringPlanner:
+    """A ``HierarchyPlanner`` that detects failures and reforms around them.
+
+    It judges each drone on the newest packet held by any drone that listens to
+    it (``newest_view``: its tree neighbours, and its neighbours when links are
+    not perfect): a falling drone by the failure detector; a silent one by
+    missed heartbeats, when none has been heard for ``rules.heartbeat_timeout``,
+    or when its packets say it has left the formation. Either is detached and
+    bypassed by the same shortest-path reform. The notice itself is taken to
+    reach every drone (ours: docs/communication.md).
 
     Parameters
     ----------
@@ -157,7 +210,8 @@ class RecoveringPlanner(PlannerBase):
     Attributes
     ----------
     events : list of Event
-        ``failure_detected`` and ``slot_move`` events, for ``SimResult.events``.
+        ``failure_detected``, ``radio_lost`` and ``slot_move`` events, for
+        ``SimResult.events``.
     """
 
     def __init__(
@@ -167,38 +221,76 @@ class RecoveringPlanner(PlannerBase):
         self.detector = detector
         self.names = names
         self.events: list[Event] = []
-        self._last: np.ndarray | None = None
+        self._started = False
         self._slot = np.arange(len(names))  # each drone's slot, named by its holder at t = 0
+
+    @property
+    def links(self) -> Links:
+        """The hierarchy's links."""
+        return self.hierarchy.links
 
     def setpoints(self, inbox: Inbox) -> np.ndarray:
         """Detect on what the drones broadcast, rewire if needed, then the hierarchy's tick."""
-        if self._last is not None:
-            for f in self.detector.update(inbox.time, inbox.own_state, self._last):
-                self._bypass(inbox, self._last, int(f))
-        self._last = self.hierarchy.setpoints(inbox)
-        return self._last
+        radio = inbox.radio
+        h = self.hierarchy
+        if self._started:
+            radio.listen(h.links.receiver, h.links.sender, h.links)
+            view = newest_view(radio.receive(h.watch_rows), inbox.n_drones)
+            judged = self.detector.update(view.sent_at, view.state, view.flown, view.seen)
+            for f in judged:
+                self._bypass(inbox, view, int(f))
+            if not radio.perfect:
+                self._silence(inbox, view)
+        self._started = True
+        return h.setpoints(inbox)
 
-    def _bypass(self, inbox: Inbox, setpoint: np.ndarray, failed: int) -> None:
+    def _silence(self, inbox: Inbox, view: View) -> None:
+        """Detach drones not heard for the heartbeat timeout, or that say they left."""
+        h = self.hierarchy
+        timeout = h.rules.heartbeat_timeout
+        # Silence counts from the start of the run for a drone never heard.
+        quiet = inbox.time - np.maximum(view.sent_at, 0.0)
+        watched = np.zeros(inbox.n_drones, dtype=bool)
+        watched[h.links.sender[h.watch_rows]] = True
+        gone = (
+            watched
+            & h.tree.active
+            & ((quiet > timeout + 1e-9) | (view.seen & (view.status == OUT)))
+        )
+        for j in np.flatnonzero(gone):
+            if not h.tree.active[j]:
+                continue
+            if view.seen[j] and view.status[j] == OUT:
+                seen = f"{self.names[j]}: says it has left the formation (it hears nothing)"
+            else:
+                last = (
+                    "never heard" if not view.seen[j] else f"last heard at {view.sent_at[j]:.3f} s"
+                )
+                seen = f"{self.names[j]}: no packet for {quiet[j]:.3f} s ({last})"
+            self._reform(inbox.time, int(j), RADIO_LOST, seen, silent=True)
+
+    def _bypass(self, inbox: Inbox, view: View, failed: int) -> None:
+        row = view.state[[failed]]
+        seen = (
+            f"{self.names[failed]}: tilt {tilt(row)[0]:.3f} rad, "
+            f"{view.flown[failed, L.SP_Z] - row[0, L.Z]:.3f} m below its setpoint, "
+            f"climb rate {climb_rate(row)[0]:.3f} m/s"
+        )
+        self._reform(inbox.time, failed, FAILURE_DETECTED, seen, silent=False)
+
+    def _reform(self, time: float, failed: int, kind: str, detail: str, silent: bool) -> None:
         tree = self.hierarchy.tree
         if not tree.active[failed] or np.count_nonzero(tree.active) == 1:
             return  # already out, or the last drone: no formation left to reform
         new_tree, moves = reform(tree, failed)
-        row = inbox.own_state[[failed]]
-        seen = (
-            f"{self.names[failed]}: tilt {tilt(row)[0]:.3f} rad, "
-            f"{setpoint[failed, L.SP_Z] - row[0, L.Z]:.3f} m below its setpoint, "
-            f"climb rate {climb_rate(row)[0]:.3f} m/s"
-        )
-        self.events.append(Event(inbox.time, FAILURE_DETECTED, failed, seen))
+        self.events.append(Event(time, kind, failed, detail))
         slot = self._slot.copy()
         for m in moves:
             named = SlotMove(m.drone, self._slot[m.slot_from], self._slot[m.slot_to], m.distance)
             slot[m.drone] = self._slot[m.slot_to]
-            self.events.append(
-                Event(inbox.time, SLOT_MOVE, m.drone, move_detail(named, self.names))
-            )
+            self.events.append(Event(time, SLOT_MOVE, m.drone, move_detail(named, self.names)))
         self._slot = slot
-        self.hierarchy.rewire(new_tree, [m.drone for m in moves])
+        self.hierarchy.rewire(new_tree, [m.drone for m in moves], [failed] if silent else [])
 
 
 def recovering_planner(scenario: Scenario, hierarchy: HierarchyPlanner) -> RecoveringPlanner:

@@ -21,13 +21,14 @@ from formflight.dynamics.params import QuadParams, pack
 from formflight.errors import DivergenceError, InvalidArgumentError
 from formflight.io.controller import design_controller
 from formflight.io.scenario import Scenario
-from formflight.planning.base import NO_LINKS, Inbox, Planner
+from formflight.planning.base import NO_LINKS, NO_MESSAGES, Inbox, Messages, Planner
 from formflight.planning.default import default_planner
 from formflight.planning.landing import Simulate
-from formflight.result import DIVERGED, FLYING, LANDED, Event, SimResult
+from formflight.planning.radio import Radio
+from formflight.result import DIVERGED, FLYING, LANDED, Event, LinkStats, SimResult
 from formflight.simulation import kernel as K
 from formflight.simulation.law_kernel import loops_for_kind
-from formflight.simulation.messages import ideal_delivery
+from formflight.simulation.messages import link_settings
 from formflight.simulation.probe import probe_scenario
 
 Progress = Callable[[float, float], None]
@@ -223,12 +224,15 @@ def run(
     # What each drone flies before the planner's first tick: its start pose.
     flying = np.column_stack([state[:, L.POS], state[:, L.PSI]])
     links = NO_LINKS  # checked against N whenever the planner gives new ones
+    radio = Radio(n, link_settings(scenario), sim.dt_planner)
     for k0 in range(0, total, per_tick):
         t = k0 * sim.dt_control
+        radio.begin_tick(t, state, flying)
         if planner.links is not links:
             links = planner.links
             links.check(n)
-        inbox = Inbox(t, state.copy(), ideal_delivery(links, t, state, flying))
+        radio.listen(links.receiver, links.sender, links)
+        inbox = Inbox(t, state.copy(), _messages(radio, links), radio)
         setpoint = _checked_setpoints(planner.setpoints(inbox), n)
         flying = setpoint.copy()  # the planner may reuse its array
         last = k0 + per_tick >= total
@@ -261,6 +265,7 @@ def run(
         touchdown_position=contact[:, [K.C_DX, K.C_DY]].copy(),
         on_deck=contact[:, K.C_ON_DECK] == 1.0,
         events=_events(scenario, status, contact, planner.events),
+        links=None if radio.perfect else _link_stats(radio),
         scenario_name=scenario.name,
         scenario_text=scenario.to_toml(),
         controller=design.name,
@@ -270,6 +275,20 @@ def run(
         case=scenario.case,
         step_time=scenario.metrics.step_time,
     )
+
+
+def _messages(radio: Radio, links: object) -> Messages:
+    """What each drone holds on each link as the tick starts (``Inbox.messages``)."""
+    receiver, sender, sent_at, state, flown = radio.messages()
+    if receiver.size == 0:
+        return NO_MESSAGES
+    return Messages(receiver, sender, sent_at, state, flown)
+
+
+def _link_stats(radio: Radio) -> LinkStats:
+    s = radio.stats
+    mean, p95, largest = s.age_summary()
+    return LinkStats(s.sent, s.delivered, s.lost, s.late, mean, p95, largest)
 
 
 def _checked_setpoints(setpoint: np.ndarray, n: int) -> np.ndarray:
@@ -305,6 +324,14 @@ def _events(
             f"rotor {f.rotor + 1} of {scenario.drones[f.drone].id}",
         )
         for f in scenario.rotor_failures
+        if f.time <= scenario.duration
+    ]
+    modes = {"both": "sending and receiving", "send": "sending", "receive": "receiving"}
+    events += [
+        Event(
+            f.time, "radio_failure", f.drone, f"{scenario.drones[f.drone].id} stops {modes[f.mode]}"
+        )
+        for f in scenario.radio_failures
         if f.time <= scenario.duration
     ]
     for w in scenario.winds:
