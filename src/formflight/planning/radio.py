@@ -301,6 +301,8 @@ class Radio:
         self._ring = _blank((self._h, n_drones))
         self._empty = _blank(())
         self._pos = np.zeros((n_drones, 3))
+        self._said_status = np.full(n_drones, IN_FORMATION, dtype=np.int64)
+        self._said_level = np.full(n_drones, -1, dtype=np.int64)
         self._count = np.zeros(n_drones, dtype=np.int64)  # packets sent so far
         self._next_send = np.array(s.send_phase, dtype=float)
         self._sending = np.zeros(n_drones, dtype=bool)  # sent a packet this tick
@@ -354,6 +356,9 @@ class Radio:
             self._ring[name][slot, senders] = empty
         self._ring["state"][slot, senders] = state[senders]
         self._ring["flown"][slot, senders] = flying[senders]
+        # Status and level are what the drone last said, until it publishes this tick's.
+        self._ring["status"][slot, senders] = self._said_status[senders]
+        self._ring["level"][slot, senders] = self._said_level[senders]
         self._count[senders] += 1
         self._send(np.flatnonzero(self._active & self._sending[self._sender]))
         self._deliver()
@@ -414,7 +419,8 @@ class Radio:
         """Fill this tick's packets of ``drones`` with what their planner decided.
 
         Fields: ``plan``, ``target``, ``anchor``, ``transit``, ``status``, ``level``,
-        ``report`` (``Heard``). A drone that sends no packet this tick publishes nothing.
+        ``report`` (``Heard``). A drone that sends no packet this tick publishes nothing
+        but its status and level, which its next packets carry until it says otherwise.
         """
         on = self._sending[drones]
         senders = drones[on]
@@ -425,6 +431,9 @@ class Radio:
             value = np.asarray(value)
             per_drone = value.ndim > 0 and value.shape[0] == drones.size
             self._ring[name][slot, senders] = value[on] if per_drone else value
+            if name in ("status", "level"):
+                said = self._said_status if name == "status" else self._said_level
+                said[drones] = value if per_drone else value
 
     def can_receive(self, time: float) -> np.ndarray:
         """``(N,)`` bool: whose radio still receives at ``time``."""
