@@ -500,6 +500,12 @@ class Radio:
         if not np.any(some):
             return
         rows, arrived = rows[some], arrived[some]
+        # A radio that has stopped receiving takes nothing, not even what was in flight.
+        deaf = self.time >= self.settings.receive_fails[self._receiver[rows]] - _EPS
+        if np.any(deaf):
+            self.stats.lost += int(np.count_nonzero(arrived[deaf]))
+            self._pend_at[rows[deaf]] = np.where(arrived[deaf], np.inf, self._pend_at[rows[deaf]])
+            rows, arrived = rows[~deaf], arrived[~deaf]
         newest = np.where(arrived, self._pend_k[rows], -1).max(axis=1)
         take = newest > self._held_k[rows]
         self.stats.delivered += int(np.count_nonzero(arrived))
