@@ -182,12 +182,12 @@ class LinkSettings:
         )  # fmt: skip
 
 
-@dataclass(frozen=True)
 class Heard:
     """The newest packet each asked link holds, one row per link.
 
     A link that has held nothing has ``heard`` False, ``sent_at`` -inf, ``age`` inf,
-    NaN in every float field, status ``OUT`` and level -1.
+    NaN in every float field, status ``OUT`` and level -1. Packet fields are read
+    from the packets on first access, so a planner pays only for what it reads.
 
     Attributes
     ----------
@@ -211,10 +211,6 @@ class Heard:
         The number it reported up the tree (the landing's largest pad error below it).
     """
 
-    sender: np.ndarray
-    heard: np.ndarray
-    sent_at: np.ndarray
-    age: np.ndarray
     state: np.ndarray
     flown: np.ndarray
     plan: np.ndarray
@@ -224,6 +220,23 @@ class Heard:
     status: np.ndarray
     level: np.ndarray
     report: np.ndarray
+
+    def __init__(
+        self, sender: np.ndarray, sent_at: np.ndarray, now: float, read: Callable[[str], np.ndarray]
+    ) -> None:
+        self.sender = sender
+        self.sent_at = sent_at
+        self.heard = np.isfinite(sent_at)
+        self.age = now - sent_at
+        self._read = read
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        # Only the packet fields reach here: the others are set in __init__.
+        if name not in _FIELD_NAMES:
+            raise AttributeError(name)
+        value = self._read(name)
+        setattr(self, name, value)
+        return value
 
 
 # Packet fields: name, width (0 for a scalar), dtype, value when nothing was heard.
@@ -239,6 +252,7 @@ _FIELDS = (
     ("report", 0, np.float64, np.nan),
 )
 _PLANNED = tuple(name for name, *_ in _FIELDS[2:])
+_FIELD_NAMES = frozenset(name for name, *_ in _FIELDS)
 
 
 def _blank(shape: tuple[int, ...]) -> dict[str, np.ndarray]:
@@ -300,6 +314,7 @@ class Radio:
         self._ring_sent = np.full((self._h, n_drones), -np.inf)
         self._ring = _blank((self._h, n_drones))
         self._empty = _blank(())
+        self._empty_heard = _blank(())
         self._pos = np.zeros((n_drones, 3))
         self._said_status = np.full(n_drones, IN_FORMATION, dtype=np.int64)
         self._said_level = np.full(n_drones, -1, dtype=np.int64)
@@ -320,8 +335,10 @@ class Radio:
         self._pend_at = np.zeros((0, self._h))  # arrival times, inf: none in flight
         self._held_k = np.zeros(0, dtype=np.int64)
         self._held_sent = np.zeros(0)
-        self._held_now = np.zeros(0, dtype=bool)  # held packet sent this tick, read from the ring
+        # A copy of each link's held packet, made only when the history is about to
+        # drop it (``_save_overwritten``); until then it is read from the history.
         self._held = _blank((0,))
+        self._copied = np.zeros(0, dtype=bool)  # the held packet is in ``_held``
         self._listening: object = None
         self._rows = np.zeros(0, dtype=np.int64)  # slot of each row of the links listened to
         self._active = np.zeros(0, dtype=bool)
@@ -340,7 +357,6 @@ class Radio:
         flying : ndarray (N, 4)
             The setpoint each drone flies as the tick starts [m, rad].
         """
-        self._commit()
         self.time = time
         self._pos = state[:, L.POS]  # where the drones are: the range of every link sent on
         s = self.settings
@@ -350,6 +366,7 @@ class Radio:
             self._next_send[due] += s.send_period[due]
             due = self._next_send <= time + _EPS
         senders = np.flatnonzero(self._sending)
+        self._save_overwritten(senders)
         slot = self._count[senders] % self._h
         self._ring_sent[slot, senders] = time
         for name, empty in self._empty.items():
@@ -458,7 +475,7 @@ class Radio:
         self._pend_at = np.concatenate([self._pend_at, np.full((m, self._h), np.inf)])
         self._held_k = np.concatenate([self._held_k, np.full(m, -1, dtype=np.int64)])
         self._held_sent = np.concatenate([self._held_sent, np.full(m, -np.inf)])
-        self._held_now = np.concatenate([self._held_now, np.zeros(m, dtype=bool)])
+        self._copied = np.concatenate([self._copied, np.zeros(m, dtype=bool)])
         blank = _blank((m,))
         self._held = {name: np.concatenate([self._held[name], blank[name]]) for name in blank}
 
@@ -488,6 +505,12 @@ class Radio:
             arrival = np.where(lost, np.inf, self.time + p.delay + p.jitter * u_jit)
             self.stats.lost += int(np.count_nonzero(lost))
         self.stats.sent += slots.size
+        if self.perfect:  # every packet at once: held now, nothing in flight
+            self.stats.delivered += slots.size
+            self._held_k[slots] = k
+            self._held_sent[slots] = self.time
+            self._copied[slots] = False
+            return
         col = k % self._h
         self._pend_k[slots, col] = k
         self._pend_at[slots, col] = arrival
@@ -512,44 +535,39 @@ class Radio:
         self.stats.late += int(np.count_nonzero(arrived) - np.count_nonzero(take))
         self._pend_at[rows] = np.where(arrived, np.inf, self._pend_at[rows])
         rows, newest = rows[take], newest[take]
-        snd = self._sender[rows]
-        ring_slot = newest % self._h
-        sent = self._ring_sent[ring_slot, snd]
+        sent = self._ring_sent[newest % self._h, self._sender[rows]]
         self._held_k[rows] = newest
         self._held_sent[rows] = sent
-        now = sent >= self.time - _EPS  # sent this tick: its planned fields are still to come
-        self._held_now[rows] = now
-        old = ~now
-        for name in self._held:
-            self._held[name][rows[old]] = self._ring[name][ring_slot[old], snd[old]]
+        self._copied[rows] = False
 
-    def _commit(self) -> None:
-        """Copy the packets held since last tick out of the history, now they are complete."""
-        rows = np.flatnonzero(self._held_now)
+    def _save_overwritten(self, senders: np.ndarray) -> None:
+        """Copy out the held packets that ``senders``' packets of this tick overwrite."""
+        if self._held_k.size == 0 or senders.size == 0:
+            return
+        snd = self._sender
+        # Packet k lives in slot k % H until the sender's packet k + H replaces it.
+        doomed = (self._held_k >= 0) & (self._held_k == self._count[snd] - self._h)
+        rows = np.flatnonzero(doomed & self._sending[snd])
         if rows.size == 0:
             return
         ring_slot = self._held_k[rows] % self._h
-        snd = self._sender[rows]
         for name in self._held:
-            self._held[name][rows] = self._ring[name][ring_slot, snd]
-        self._held_now[rows] = False
+            self._held[name][rows] = self._ring[name][ring_slot, snd[rows]]
+        self._copied[rows] = True
 
     def _read(self, slots: np.ndarray) -> Heard:
         snd = self._sender[slots]
-        now = self._held_now[slots]
-        ring_slot = self._held_k[slots] % self._h
-        out = {}
-        for name in self._held:
-            value = self._held[name][slots]
-            if np.any(now):
-                value = value.copy()
-                value[now] = self._ring[name][ring_slot[now], snd[now]]
-            out[name] = value
-        sent = self._held_sent[slots]
-        return Heard(
-            sender=snd,
-            heard=np.isfinite(sent),
-            sent_at=sent,
-            age=self.time - sent,
-            **out,
-        )
+        held_k = self._held_k[slots]
+        ring_slot = held_k % self._h
+        copied = self._copied[slots]
+        none = held_k < 0
+
+        def read(name: str) -> np.ndarray:
+            value = self._ring[name][ring_slot, snd]
+            if np.any(copied):
+                value[copied] = self._held[name][slots[copied]]
+            if np.any(none):
+                value[none] = self._empty_heard[name]
+            return value
+
+        return Heard(snd, self._held_sent[slots], self.time, read)

@@ -232,7 +232,7 @@ def run(
             links = planner.links
             links.check(n)
         radio.listen(links.receiver, links.sender, links)
-        inbox = Inbox(t, state.copy(), _messages(radio, links), radio)
+        inbox = Inbox(t, state.copy(), _messages(radio), radio)
         setpoint = _checked_setpoints(planner.setpoints(inbox), n)
         flying = setpoint.copy()  # the planner may reuse its array
         last = k0 + per_tick >= total
@@ -277,8 +277,8 @@ def run(
     )
 
 
-def _messages(radio: Radio, links: object) -> Messages:
-    """What each drone holds on each link as the tick starts (``Inbox.messages``)."""
+def _messages(radio: Radio) -> Messages:
+    """What each drone holds on each link the loop listens to, as the tick starts."""
     receiver, sender, sent_at, state, flown = radio.messages()
     if receiver.size == 0:
         return NO_MESSAGES
