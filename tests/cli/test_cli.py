@@ -36,6 +36,7 @@ def test_scenarios_lists_builtins_one_line_each() -> None:
         "hierarchical-formation",
         "leader-failure",
         "moving-platform-landing",
+        "radio-failure",
         "step-response",
         "waypoints",
     ]
