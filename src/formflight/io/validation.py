@@ -21,7 +21,7 @@ _MESSAGES = {
 }
 # pydantic's tags of the event union (``io.schema.EventSpec``): in its error
 # locations, not keys of the file.
-_EVENT_TAGS = ("rotor_failure", "wind")
+_EVENT_TAGS = ("rotor_failure", "radio_failure", "wind")
 
 
 def key_and_problem(exc: ValidationError, prefix: str = "") -> tuple[str, str]:
