@@ -62,3 +62,28 @@ def test_the_radio_failure_scenario_detects_the_silent_sub_leader_and_reforms_sa
     assert result.status[s1] == formflight.result.LANDED
     links = metrics.links
     assert links is not None and 0.9 < links.delivery_ratio < 0.99  # 5 % loss, and S1
+
+
+def test_link_counts_reach_the_metrics_the_saved_file_and_back(tmp_path: object) -> None:
+    scenario = formflight.load_scenario("hierarchical-formation").replace(
+        communication=CommunicationSpec(delay=0.06, loss=0.2)
+    )
+    result = formflight.run(scenario)
+    links = result.links
+    assert links is not None
+    # Each packet is delivered or lost, or still in flight at the end: at most the last
+    # two ticks' (a 60 ms delay is under two planner periods) on each link, and a link
+    # is an ordered pair of drones.
+    in_flight = links.sent - links.delivered - links.lost
+    n = scenario.n_drones
+    assert 0 <= in_flight <= 2 * n * (n - 1)
+    # 20 % independent loss: the delivered share within 4 sigma of 0.8.
+    total = links.delivered + links.lost
+    share = links.delivered / total
+    assert abs(share - 0.8) < 4 * np.sqrt(0.8 * 0.2 / total)
+    # A 60 ms delay is used from the second tick after sending: 100 ms at least.
+    assert links.age_mean_s >= 0.1 - 1e-9
+    swarm = formflight.summarize(result).to_dict()["swarm"]
+    assert swarm["messages_sent"] == links.sent and swarm["delivery_ratio"] == share
+    path = formflight.save(result, tmp_path / "r.nc")  # type: ignore[operator]
+    assert formflight.load(path).links == links
