@@ -4,7 +4,8 @@ Every draw is a valid scenario by construction: periods that divide each
 other, times inside the run, ground below every drone, a formation tree whose
 followers have no waypoints (listed, or generated from a shape with some
 drones changed), events naming drones that exist, a deck far from the
-drones, gains inside the ranges the designs accept, and cases that keep all
+drones, links whose send periods, heartbeat timeout and contact times keep
+their rules, gains inside the ranges the designs accept, and cases that keep all
 of that. What varies is every key a file can hold.
 """
 
@@ -209,7 +210,78 @@ def _events(draw: _DrawFn, duration: float, ids: list[str]) -> list[dict[str, An
         _maybe(draw, wind, "shape", st.sampled_from(["step", "gust"]))
         _maybe(draw, wind, "drones", st.just("all") | st.lists(st.sampled_from(ids), unique=True))
         events.append(wind)
+    for _ in range(draw(st.integers(0, 2))):
+        radio: dict[str, Any] = {
+            "type": "radio_failure",
+            "time": draw(_floats(0.0, 0.999)) * duration,
+            "drone": draw(st.sampled_from(ids)),
+        }
+        _maybe(draw, radio, "mode", st.sampled_from(["both", "send", "receive"]))
+        events.append(radio)
     return events
+
+
+def _link_keys(draw: _DrawFn, table: dict[str, Any]) -> None:
+    """The link model's keys, each drawn or left out (in an override: the base's value)."""
+    _maybe(draw, table, "delay", _floats(0.0, 0.5))
+    _maybe(draw, table, "jitter", _floats(0.0, 0.5))
+    _maybe(draw, table, "loss", _floats(0.0, 1.0))
+    if draw(st.booleans()):
+        table["range"] = draw(_floats(1.0, 1000.0))
+        # range_soft needs a range in its own table, below it.
+        _maybe(draw, table, "range_soft", _floats(0.05, 0.95).map(lambda f: f * table["range"]))
+    if draw(st.booleans()):
+        burst: dict[str, Any] = {
+            "p_bad": draw(_floats(0.0, 1.0)),
+            "p_good": draw(_floats(0.01, 1.0)),
+        }
+        _maybe(draw, burst, "loss_good", _floats(0.0, 1.0))
+        _maybe(draw, burst, "loss_bad", _floats(0.0, 1.0))
+        table["burst"] = burst
+
+
+def _communication(draw: _DrawFn, dt_planner: float, ids: list[str]) -> dict[str, Any]:
+    """``[communication]`` with drone and link overrides: send periods of whole planner
+    ticks, a heartbeat timeout beyond the longest, contact times in order."""
+    period = st.integers(1, 6).map(lambda k: k * dt_planner)
+    table: dict[str, Any] = {}
+    _maybe(draw, table, "send_period", period)
+    _maybe(draw, table, "desync", st.booleans())
+    _link_keys(draw, table)
+    drones = []
+    for _ in range(draw(st.integers(0, 2))):
+        entry: dict[str, Any] = {
+            "ids": draw(st.lists(st.sampled_from(ids), min_size=1, max_size=3, unique=True))
+        }
+        _link_keys(draw, entry)
+        _maybe(draw, entry, "send_period", period)
+        drones.append(entry)
+    if drones:
+        table["drones"] = drones
+    links = []
+    for _ in range(draw(st.integers(0, 2)) if len(ids) > 1 else 0):
+        sender, receiver = draw(st.lists(st.sampled_from(ids), min_size=2, max_size=2, unique=True))
+        link: dict[str, Any] = {"sender": sender, "receiver": receiver}
+        _maybe(draw, link, "both_ways", st.booleans())
+        _link_keys(draw, link)
+        links.append(link)
+    if links:
+        table["links"] = links
+    longest = max([dt_planner, table.get("send_period", 0.0)] +
+                  [d.get("send_period", 0.0) for d in drones])  # fmt: skip
+    if longest >= 0.5 or draw(st.booleans()):  # 0.5 s, the default timeout
+        table["heartbeat_timeout"] = longest * draw(_floats(1.01, 10.0))
+    if draw(st.booleans()):
+        extrapolate = draw(_floats(0.0, 1.0))
+        hold = extrapolate + draw(_floats(0.0, 2.0))
+        table |= {
+            "extrapolate_for": extrapolate,
+            "hold_after": hold,
+            "land_after": hold + draw(_floats(0.01, 3.0)),
+        }
+    _maybe(draw, table, "land_speed", _floats(0.05, 2.0))
+    _maybe(draw, table, "neighbour_radius", _floats(0.1, 10.0))
+    return table
 
 
 def _deck(draw: _DrawFn, ground: float) -> dict[str, Any]:
@@ -272,6 +344,8 @@ def scenario_tables(draw: _DrawFn) -> dict[str, Any]:
             }
     if draw(st.booleans()):
         tables["deck"] = _deck(draw, ground)
+    if draw(st.booleans()):
+        tables["communication"] = _communication(draw, sim["dt_planner"], ids)
     events = _events(draw, duration, ids)
     if events:
         tables["events"] = events
