@@ -88,7 +88,7 @@ SOFT = "needs a range, and must be shorter than it"
         # extrapolate_for <= hold_after <= land_after.
         (
             {"extrapolate_for": 1.5},
-            "communication.hold_after: extrapolate_for (1.5 s) <= hold_after (1.0 s) "
+            "communication.extrapolate_for: extrapolate_for (1.5 s) <= hold_after (1.0 s) "
             "<= land_after (3.0 s) expected",
         ),
         (

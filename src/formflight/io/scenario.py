@@ -555,11 +555,13 @@ def _communication(
             key="communication.heartbeat_timeout",
         )
     if not comm.extrapolate_for <= comm.hold_after <= comm.land_after:
+        # Name the key that breaks the order: the first one too long for the next.
+        late = "extrapolate_for" if comm.extrapolate_for > comm.hold_after else "hold_after"
         raise ScenarioError(
             f"extrapolate_for ({comm.extrapolate_for} s) <= hold_after ({comm.hold_after} s) "
             f"<= land_after ({comm.land_after} s) expected",
             source=source,
-            key="communication.hold_after",
+            key=f"communication.{late}",
         )
     tables: list[tuple[str, Any]] = [("communication", comm)]
     tables += [(f"communication.drones[{k}]", d) for k, d in enumerate(comm.drones)]

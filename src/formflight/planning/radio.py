@@ -151,8 +151,9 @@ class LinkSettings:
         Parameters of any links ``(sender, receiver)`` (``Resolver``).
     max_delay : float
         Largest delay plus jitter any link can draw [s] (sizes the packet history).
-    send_fails, receive_fails : ndarray (N,)
-        When each drone's radio stops sending, receiving [s]; ``inf`` for never.
+    send_fails, receive_fails : ndarray (N,), optional
+        When each drone's radio stops sending, receiving [s]; ``inf`` for never
+        (the default).
     seed : int
         Seed of the draws.
     rules : ContactRules
@@ -166,8 +167,8 @@ class LinkSettings:
     send_phase: np.ndarray
     resolve: Resolver = _perfect_resolver
     max_delay: float = 0.0
-    send_fails: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    receive_fails: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    send_fails: np.ndarray | None = None
+    receive_fails: np.ndarray | None = None
     seed: int = 0
     rules: ContactRules = ContactRules()
     perfect: bool = False
@@ -303,8 +304,12 @@ class Radio:
 
     def __init__(self, n_drones: int, settings: LinkSettings | None = None,
                  dt_planner: float = 0.05) -> None:  # fmt: skip
-        self.settings = settings or LinkSettings.ideal(n_drones, dt_planner)
-        s = self.settings
+        self.settings = s = settings or LinkSettings.ideal(n_drones, dt_planner)
+        never = np.full(n_drones, np.inf)
+        self._send_fails = never if s.send_fails is None else np.asarray(s.send_fails, float)
+        self._receive_fails = (
+            never if s.receive_fails is None else np.asarray(s.receive_fails, float)
+        )
         self.n = n_drones
         self.perfect = s.perfect
         # Packets kept per sender: every packet that can still be in flight, plus two.
@@ -361,7 +366,7 @@ class Radio:
         self._pos = state[:, L.POS]  # where the drones are: the range of every link sent on
         s = self.settings
         due = self._next_send <= time + _EPS
-        self._sending = due & (time < s.send_fails - _EPS)
+        self._sending = due & (time < self._send_fails - _EPS)
         while np.any(due):  # one packet per tick at most; the schedule keeps its phase
             self._next_send[due] += s.send_period[due]
             due = self._next_send <= time + _EPS
@@ -432,6 +437,14 @@ class Radio:
             self.stats.ages.append(heard.age)
         return heard
 
+    def holds_this_tick(self, rows: np.ndarray) -> bool:
+        """Whether any of links ``rows`` (of the last ``listen``) holds a packet of this tick.
+
+        Its planned fields are what its sender publishes later in the tick; any other
+        packet a link holds is complete.
+        """
+        return bool(np.any(self._held_sent[self._rows[rows]] >= self.time - _EPS))
+
     def publish(self, drones: np.ndarray, **fields: np.ndarray | int | float | bool) -> None:
         """Fill this tick's packets of ``drones`` with what their planner decided.
 
@@ -454,7 +467,7 @@ class Radio:
 
     def can_receive(self, time: float) -> np.ndarray:
         """``(N,)`` bool: whose radio still receives at ``time``."""
-        return time < self.settings.receive_fails - _EPS
+        return time < self._receive_fails - _EPS
 
     # -- inside ----------------------------------------------------------------------
 
@@ -483,7 +496,6 @@ class Radio:
         """Draw the fate of this tick's packet on each of ``slots`` (their senders sent)."""
         if slots.size == 0:
             return
-        s = self.settings
         snd, rcv = self._sender[slots], self._receiver[slots]
         k = self._count[snd] - 1
         arrival = np.full(slots.size, self.time)
@@ -500,7 +512,7 @@ class Radio:
             lost_burst = u_burst < np.where(bad, p.loss_bad, p.loss_good)
             # The chain steps after each packet.
             self._bad[slots] = np.where(bad, u_state >= p.p_good, u_state < p.p_bad)
-            deaf = self.time >= s.receive_fails[rcv] - _EPS
+            deaf = self.time >= self._receive_fails[rcv] - _EPS
             lost = ~in_range | lost_burst | (u_loss < p.loss) | deaf
             arrival = np.where(lost, np.inf, self.time + p.delay + p.jitter * u_jit)
             self.stats.lost += int(np.count_nonzero(lost))
@@ -524,7 +536,7 @@ class Radio:
             return
         rows, arrived = rows[some], arrived[some]
         # A radio that has stopped receiving takes nothing, not even what was in flight.
-        deaf = self.time >= self.settings.receive_fails[self._receiver[rows]] - _EPS
+        deaf = self.time >= self._receive_fails[self._receiver[rows]] - _EPS
         if np.any(deaf):
             self.stats.lost += int(np.count_nonzero(arrived[deaf]))
             self._pend_at[rows[deaf]] = np.where(arrived[deaf], np.inf, self._pend_at[rows[deaf]])
@@ -558,12 +570,15 @@ class Radio:
     def _read(self, slots: np.ndarray) -> Heard:
         snd = self._sender[slots]
         held_k = self._held_k[slots]
-        ring_slot = held_k % self._h
+        # Each packet's row in the history seen as (H * N, ...): one gather by np.take,
+        # several times faster than indexing (slot, sender) with two index arrays.
+        flat = held_k % self._h * self.n + snd
         copied = self._copied[slots]
         none = held_k < 0
 
         def read(name: str) -> np.ndarray:
-            value = self._ring[name][ring_slot, snd]
+            ring = self._ring[name]
+            value = np.take(ring.reshape((-1, *ring.shape[2:])), flat, axis=0)
             if np.any(copied):
                 value[copied] = self._held[name][slots[copied]]
             if np.any(none):
