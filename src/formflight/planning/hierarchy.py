@@ -335,6 +335,11 @@ class HierarchyPlanner:
         """
         self.tree = tree
         self._levels = tree.levels()
+        # Every follower, level by level, and its level: the batch of a tick whose links
+        # hold no packet of the tick (``setpoints``).
+        below = self._levels[1:]
+        self._followers = np.concatenate(below) if below else np.zeros(0, dtype=np.int64)
+        self._follower_level = np.repeat(np.arange(1, len(self._levels)), [m.size for m in below])
         n = tree.n_drones
         rank = np.lexsort((np.arange(n), tree.depth()))  # priority: level, then index
         self._priority = np.empty(n, dtype=np.int64)
@@ -392,8 +397,16 @@ class HierarchyPlanner:
         prev = self._sp
         new = prev.copy()
         step = self.max_speed * self._dt
-        for k, members in enumerate(self._levels):
-            if k == 0:
+        # Level by level, each reading what the level above published this tick. Where no
+        # follower's link from its parent holds a packet of this tick (every link delays,
+        # as lossy links do), no level reads what another publishes now, and every row's
+        # arithmetic is its own: the followers go as one batch, with the same numbers and
+        # one pass instead of one per level.
+        groups: list[tuple[np.ndarray | int, np.ndarray]] = list(enumerate(self._levels))
+        if len(groups) > 2 and not radio.holds_this_tick(self._down[self._followers]):
+            groups = [groups[0], (self._follower_level, self._followers)]
+        for i, (k, members) in enumerate(groups):
+            if i == 0:
                 target = leader_row[[self._mission], :3]
                 new[members, 3] = leader_row[self._mission, 3]
             else:

@@ -529,23 +529,28 @@ class Radio:
 
     def _deliver(self, slots: np.ndarray | None = None) -> None:
         """Hand over every packet that has arrived by now; keep the newest on each link."""
-        rows = np.arange(self._key.size) if slots is None else slots
-        arrived = self._pend_at[rows] <= self.time + _EPS
-        some = arrived.any(axis=1)
-        if not np.any(some):
+        pend = self._pend_at if slots is None else self._pend_at[slots]
+        # The arrived packets as (link, column) pairs, by link: the work that follows is
+        # on the packets that arrive this tick, not on every link's whole history.
+        links, col = np.nonzero(pend <= self.time + _EPS)
+        if links.size == 0:
             return
-        rows, arrived = rows[some], arrived[some]
+        if slots is not None:
+            links = slots[links]
+        self._pend_at[links, col] = np.inf
         # A radio that has stopped receiving takes nothing, not even what was in flight.
-        deaf = self.time >= self._receive_fails[self._receiver[rows]] - _EPS
+        deaf = self.time >= self._receive_fails[self._receiver[links]] - _EPS
         if np.any(deaf):
-            self.stats.lost += int(np.count_nonzero(arrived[deaf]))
-            self._pend_at[rows[deaf]] = np.where(arrived[deaf], np.inf, self._pend_at[rows[deaf]])
-            rows, arrived = rows[~deaf], arrived[~deaf]
-        newest = np.where(arrived, self._pend_k[rows], -1).max(axis=1)
+            self.stats.lost += int(np.count_nonzero(deaf))
+            links, col = links[~deaf], col[~deaf]
+            if links.size == 0:
+                return
+        first = np.flatnonzero(np.concatenate([[True], links[1:] != links[:-1]]))
+        rows = links[first]
+        newest = np.maximum.reduceat(self._pend_k[links, col], first)
         take = newest > self._held_k[rows]
-        self.stats.delivered += int(np.count_nonzero(arrived))
-        self.stats.late += int(np.count_nonzero(arrived) - np.count_nonzero(take))
-        self._pend_at[rows] = np.where(arrived, np.inf, self._pend_at[rows])
+        self.stats.delivered += int(links.size)
+        self.stats.late += int(links.size - np.count_nonzero(take))
         rows, newest = rows[take], newest[take]
         sent = self._ring_sent[newest % self._h, self._sender[rows]]
         self._held_k[rows] = newest
