@@ -268,6 +268,13 @@ def bench_command(
     controller: Annotated[
         str, typer.Option(help="The law flown: lqr, smc, pid or a registered law's name.")
     ] = "lqr",
+    communication: Annotated[
+        str,
+        typer.Option(
+            help="none: the grid of independent drones; lossy: a formation over perfect "
+            "and over lossy, delayed links, and the ratio."
+        ),
+    ] = "none",
 ) -> None:
     """Drone-steps per second of the full loop (nonlinear plant, LQR-I, mixer, RK4 at 1 ms)."""
     from formflight.studies.bench import bench, compile_time
@@ -278,6 +285,13 @@ def bench_command(
         raise FormflightError(f"--sizes: not a list of integers: {sizes!r}") from None
     if not ns or min(ns) < 1:
         raise FormflightError(f"--sizes: sizes must be positive integers: {sizes!r}")
+    if communication not in ("none", "lossy"):
+        raise FormflightError(f"--communication: none or lossy, not {communication!r}")
+    if communication == "lossy":
+        from formflight.cli.bench_links import bench_links_command
+
+        bench_links_command(out, err, as_json, ns, repeats, controller, _threads())
+        return
     first = compile_time(controller)
     results = []
     for n in ns:

@@ -6,6 +6,14 @@ t = 0.2 s: nonlinear plant, LQR-I at 200 Hz (or any controller by name:
 planner at 20 Hz and logging at 100 Hz, exactly as ``run`` does for a
 scenario. The first run (which compiles, or loads the compiled cache) is
 timed apart; the figure is the median of the repeats after it.
+
+With links (``bench_links``, ``formflight bench --communication lossy``) each
+size flies a leader-follower formation instead (``formation_scenario``): a
+tightly coupled tree over a square grid, the leader stepping as the grid's
+drones do, twice: over perfect links (no ``[communication]`` table) and over
+lossy, delayed ones (``LOSSY_LINKS``). The figure is the ratio of the two
+throughputs, each the median of its repeats, the two runs alternating so that
+a change of load falls on both.
 """
 
 from __future__ import annotations
@@ -14,13 +22,31 @@ import math
 import statistics
 import time
 from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
 
 from formflight.io.scenario import Scenario, scenario_from_dict
+from formflight.planning.formations import generate_formation
 from formflight.simulation.run import run
 
 SIZES = (1, 10, 100, 1_000, 10_000)
 # Simulated drone-steps per timed run: large enough that a run lasts about a second.
 _TARGET_DRONE_STEPS = 10_000_000
+
+# The formation's neighbour distance [m], and the links of the lossy run (ours): 30 ms
+# delay plus up to 30 ms jitter, 10 % independent loss, Gilbert-Elliott bursts (a link
+# goes bad with probability 0.02 per packet and stays bad for 4 packets on average,
+# losing all of them: 7 % of the time), delivery falling from 2 to 3 spacings away.
+SPACING = 2.0
+LOSSY_LINKS: dict[str, Any] = {
+    "delay": 0.03,
+    "jitter": 0.03,
+    "loss": 0.1,
+    "burst": {"p_bad": 0.02, "p_good": 0.25, "loss_good": 0.0, "loss_bad": 1.0},
+    "range_soft": 2.0 * SPACING,
+    "range": 3.0 * SPACING,
+}
 
 
 @dataclass(frozen=True)
@@ -48,15 +74,58 @@ def grid_scenario(n: int, duration: float) -> Scenario:
         "schema_version": 1,
         "name": f"bench-{n}",
         "duration": duration,
-        "simulation": {
-            "dt_physics": 0.001,
-            "dt_control": 0.005,
-            "dt_planner": 0.05,
-            "dt_log": 0.01,
-        },
+        "simulation": _simulation(),
         "drones": {"list": drones},
     }
     return scenario_from_dict(tables, source=f"<bench {n}>")
+
+
+def _simulation() -> dict[str, float]:
+    return {"dt_physics": 0.001, "dt_control": 0.005, "dt_planner": 0.05, "dt_log": 0.01}
+
+
+def ring_levels(n: int, spacing: float = SPACING) -> list[int]:
+    """Tree levels of ``n`` grid slots in rings one ``spacing`` wide around the leader.
+
+    Level k holds the slots between k - 1 and k spacings from the leader's, so with
+    ``parent_rule = "nearest"`` every parent is at most a diagonal (1.41 spacings)
+    away and the tree's links stay within a radio range of a few spacings (a
+    geometric branching, levels 1, b, b^2, ..., puts parents tens of spacings away).
+    """
+    slots = generate_formation("grid", n, spacing, branching=1).slots
+    ring = np.ceil(np.linalg.norm(slots, axis=1) / spacing - 1e-9).astype(np.int64)
+    sizes = np.bincount(ring)
+    return [int(k) for k in sizes[sizes > 0]]
+
+
+def formation_scenario(n: int, duration: float, lossy: bool) -> Scenario:
+    """A tight tree of n drones hovering on a 2 m grid at 5 m; the leader steps at 0.2 s.
+
+    The ``[formation]`` table generates the drones (``ring_levels``, nearest parents);
+    the leader's step is the grid bench's, (1, 1, 1) m at t = 0.2 s. ``lossy`` adds the
+    ``[communication]`` table ``LOSSY_LINKS``; the drones are the same either way.
+    """
+    tables: dict[str, Any] = {
+        "schema_version": 1,
+        "name": f"bench-formation-{n}{'-lossy' if lossy else ''}",
+        "duration": duration,
+        "simulation": _simulation(),
+        "formation": {
+            "shape": "grid",
+            "count": n,
+            "spacing": SPACING,
+            "levels": ring_levels(n),
+            "parent_rule": "nearest",
+            "leader_start": [0.0, 0.0, 5.0],
+            "coupling": "tight",
+            "safe_distance": 0.8,
+            "max_speed": 1.0,
+        },
+        "drones": {"list": [{"id": "d0", "waypoints": [{"time": 0.2, "position": [1, 1, 6]}]}]},
+    }
+    if lossy:
+        tables["communication"] = dict(LOSSY_LINKS)
+    return scenario_from_dict(tables, source=f"<bench formation {n}>")
 
 
 def compile_time(controller: str | None = None) -> float:
@@ -72,16 +141,59 @@ def bench(n: int, repeats: int = 3, controller: str | None = None) -> BenchResul
     A registered law's parallel loop (``n`` of 200 and more) is compiled, or
     loaded, by an untimed short run first; ``compile_time`` covers the serial one.
     """
-    duration = min(10.0, max(1.0, round(_TARGET_DRONE_STEPS / (n * 1000) / 0.05) * 0.05))
-    scenario = grid_scenario(n, duration)
-    dt = scenario.simulation.dt_physics
-    steps = n * round(duration / dt)
+    scenario = grid_scenario(n, _duration(n))
     if controller not in (None, "lqr", "smc"):
         run(grid_scenario(n, 0.25), controller)
-    walls = []
+    (walls,) = _timed([scenario], repeats, controller)
+    return _result(scenario, repeats, walls)
+
+
+@dataclass(frozen=True)
+class LinksBenchResult:
+    """Throughput of one formation over perfect and over lossy, delayed links."""
+
+    perfect: BenchResult
+    lossy: BenchResult
+
+    @property
+    def ratio(self) -> float:
+        """Lossy throughput over perfect, both medians."""
+        return self.lossy.drone_steps_per_s / self.perfect.drone_steps_per_s
+
+
+def bench_links(n: int, repeats: int = 3, controller: str | None = None) -> LinksBenchResult:
+    """Median drone-steps per second of ``n`` drones in formation, perfect and lossy links.
+
+    The two runs alternate, ``repeats`` times each, after an untimed short run of
+    each (the planners' first tick, and a registered law's parallel loop).
+    """
+    duration = _duration(n)
+    perfect, lossy = (formation_scenario(n, duration, lossy) for lossy in (False, True))
+    for lossy_links in (False, True):
+        run(formation_scenario(n, 0.25, lossy_links), controller)
+    walls_p, walls_l = _timed([perfect, lossy], repeats, controller)
+    return LinksBenchResult(_result(perfect, repeats, walls_p), _result(lossy, repeats, walls_l))
+
+
+def _duration(n: int) -> float:
+    return min(10.0, max(1.0, round(_TARGET_DRONE_STEPS / (n * 1000) / 0.05) * 0.05))
+
+
+def _timed(scenarios: list[Scenario], repeats: int, controller: str | None) -> list[list[float]]:
+    """Wall times of ``repeats`` rounds, each flying every scenario once, in turn."""
+    walls: list[list[float]] = [[] for _ in scenarios]
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        run(scenario, controller)
-        walls.append(time.perf_counter() - t0)
+        for scenario, out in zip(scenarios, walls, strict=True):
+            t0 = time.perf_counter()
+            run(scenario, controller)
+            out.append(time.perf_counter() - t0)
+    return walls
+
+
+def _result(scenario: Scenario, repeats: int, walls: list[float]) -> BenchResult:
+    dt = scenario.simulation.dt_physics
+    steps = scenario.n_drones * round(scenario.duration / dt)
     med = statistics.median(walls)
-    return BenchResult(n, steps / med, dt, duration, repeats, med, tuple(walls))
+    return BenchResult(
+        scenario.n_drones, steps / med, dt, scenario.duration, repeats, med, tuple(walls)
+    )
