@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -87,3 +89,20 @@ def test_link_counts_reach_the_metrics_the_saved_file_and_back(tmp_path: object)
     assert swarm["messages_sent"] == links.sent and swarm["delivery_ratio"] == share
     path = formflight.save(result, tmp_path / "r.nc")  # type: ignore[operator]
     assert formflight.load(path).links == links
+
+
+@pytest.mark.parametrize("timeout", [0.25, 1.0])
+def test_the_tables_contact_rules_reach_the_planner(timeout: float) -> None:
+    # The heartbeat timeout of [communication] (not the default 0.5 s) sets when the silent
+    # drone is declared. Undelayed, lossless links: S1's last packet leaves at the last
+    # planner tick before its radio fails; it is declared at the first tick more than the
+    # timeout after that.
+    base = formflight.load_scenario("radio-failure")
+    scenario = base.replace(communication=CommunicationSpec(heartbeat_timeout=timeout))
+    (fault,) = scenario.radio_failures
+    dt = scenario.simulation.dt_planner
+    last = (math.ceil(fault.time / dt - 1e-9) - 1) * dt
+    expected = (math.floor((last + timeout) / dt + 1e-9) + 1) * dt
+    result = formflight.run(scenario)
+    (lost,) = [e for e in result.events if e.kind == RADIO_LOST]
+    assert lost.drone == fault.drone and lost.time == pytest.approx(expected, abs=1e-9)

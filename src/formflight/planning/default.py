@@ -10,6 +10,7 @@ from formflight.errors import InvalidArgumentError
 from formflight.planning.base import Planner
 from formflight.planning.hierarchy import HierarchyPlanner, tree_from_drones
 from formflight.planning.landing import Simulate, landing_guidance
+from formflight.planning.radio import ContactRules
 from formflight.planning.recovery import recovering_planner
 from formflight.planning.waypoints import WaypointPlanner
 
@@ -50,6 +51,13 @@ def default_planner(scenario: Scenario, simulate: Simulate | None = None) -> Pla
                 "identifies the loop by simulation; pass simulation.run.probe_simulator(...)"
             )
         leader_planner = landing_guidance(scenario, tree.root, simulate)
+    comm = scenario.communication
+    # The [communication] table's contact rules (same names as ContactRules'), else the defaults.
+    rules = (
+        None
+        if comm is None
+        else ContactRules(**{k: getattr(comm, k) for k in ContactRules.__dataclass_fields__})
+    )
     hierarchy = HierarchyPlanner(
         tree,
         leader_planner,
@@ -57,6 +65,7 @@ def default_planner(scenario: Scenario, simulate: Simulate | None = None) -> Pla
         scenario.simulation.dt_planner,
         form.max_speed,
         form.safe_distance,
+        rules,
     )
     if scenario.failure_detection is None:
         return hierarchy
