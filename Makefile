@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 RESULTS ?= results
 
-.PHONY: demo test fuzz mutants lint clean ffmpeg
+.PHONY: demo test fuzz mutants lint clean ffmpeg links-study
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -23,6 +23,14 @@ demo: $(VENV)/.base ffmpeg
 	$(BIN)/formflight scenarios
 	$(BIN)/formflight report --out report
 	@echo "report: $(CURDIR)/report/index.html"
+
+# Where each thesis scenario breaks as its links degrade (docs/communication.md): the full
+# delay x loss x range grid and the heartbeat study into LINKS_OUT (links.json and the
+# figures); about 750 runs, half an hour on two cores. `formflight links-sweep --quick`
+# is the few-minute version.
+LINKS_OUT ?= $(RESULTS)/links
+links-study: $(VENV)/.base
+	$(BIN)/formflight links-sweep --out $(LINKS_OUT)
 
 # ffmpeg makes MP4 animations; without it they are GIFs, so a failed install is no error.
 ffmpeg:

@@ -47,6 +47,7 @@ __all__ = [
     "comparison_section",
     "failure_section",
     "landing_section",
+    "links_section",
     "reconfiguration_section",
     "staged_folder",
 ]
@@ -83,6 +84,11 @@ def reconfiguration_section(ctx: ReportContext) -> Section:
     return draw.draw_reconfiguration(ctx, studies.collect_reconfiguration(ctx.quick, ctx.advance))
 
 
+def links_section(ctx: ReportContext) -> Section:
+    """Where it breaks: the scenarios over delayed, lossy, short-range links; heartbeats."""
+    return draw.draw_links(ctx, studies.collect_links(ctx.quick, ctx.advance))
+
+
 def _failure_steps(quick: bool) -> int:
     # A run per scenario, and one animation; one step if none exists yet.
     names = studies.failure_scenarios(quick)
@@ -101,6 +107,8 @@ SECTIONS: list[SectionSpec] = [
     SectionSpec("failure", "Engine failure", _failure_steps, failure_section),
     # The benchmark, the lambda study, the plots.
     SectionSpec("reconfiguration", "Reconfiguration", lambda quick: 3, reconfiguration_section),
+    # The study's runs, the plots.
+    SectionSpec("links", "Where it breaks", lambda quick: 2, links_section),
 ]
 
 

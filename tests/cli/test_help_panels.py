@@ -15,6 +15,7 @@ PANELS = {
         "compare",
         "reconfigure-benchmark",
         "landing-sweep",
+        "links-sweep",
         "reconfigure-scale",
         "bench",
     ),

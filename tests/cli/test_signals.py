@@ -322,6 +322,7 @@ QUICK = {
     "compare": ["compare", "step-response", "--processes", "2"],
     "report": ["report", "--out", "out", "--quick"],
     "landing-sweep": ["landing-sweep", "--processes", "2"],
+    "links-sweep": ["links-sweep", "--quick", "--out", "out"],
     "reconfigure-benchmark": ["reconfigure-benchmark", "--quick"],
     "reconfigure-scale": ["reconfigure-scale", "--sizes", "200", "--repeats", "1"],
     "bench": ["bench", "--sizes", "10", "--repeats", "1"],

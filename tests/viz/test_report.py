@@ -63,7 +63,7 @@ def test_every_referenced_file_exists_and_is_a_valid_picture(quick_report: Path)
 
 def test_the_report_has_every_section_and_the_comparison_numbers(quick_report: Path) -> None:
     page = quick_report.read_text()
-    for anchor in ("comparison", "landing", "failure", "reconfiguration"):
+    for anchor in ("comparison", "landing", "failure", "reconfiguration", "links"):
         assert f"id='{anchor}'" in page
     assert "<td>nominal</td><td>LQR-I</td>" in page and "<td>nominal</td><td>SMC-PD</td>" in page
     assert "reconfiguration/benchmark.png" in page

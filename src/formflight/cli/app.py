@@ -243,6 +243,55 @@ def landing_sweep_command(
     landing_sweep(out, scenario, speeds, heaves, plants, processes, as_json)
 
 
+@app.command("links-sweep", rich_help_panel=STUDY_PANEL)
+def links_sweep_command(
+    quick: Annotated[
+        bool, typer.Option(help="A small grid and 2 heartbeat seeds (a few minutes).")
+    ] = False,
+    subjects: Annotated[
+        str | None,
+        typer.Option(help="Comma-separated scenario[:controller]; default the thesis four."),
+    ] = None,
+    delays: Annotated[str | None, typer.Option(help="Comma-separated delays [s].")] = None,
+    losses: Annotated[str | None, typer.Option(help="Comma-separated mean losses.")] = None,
+    ranges: Annotated[
+        str | None, typer.Option(help="Comma-separated radio ranges [m]; '' for none.")
+    ] = None,
+    bursty: Annotated[
+        bool, typer.Option(help="Also each loss as Gilbert-Elliott bursts of 5 packets.")
+    ] = True,
+    heartbeat_seeds: Annotated[
+        int | None, typer.Option(help="Seeds of the heartbeat study; 0: none.", min=0)
+    ] = None,
+    timeouts: Annotated[
+        str | None, typer.Option(help="Comma-separated heartbeat timeouts [s].")
+    ] = None,
+    out_dir: Annotated[
+        Path | None, typer.Option("--out", help="Write links.json and the figures here.")
+    ] = None,
+    processes: Annotated[int | None, typer.Option(help="Worker processes.", min=1)] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Where it breaks: delay x loss x range for the thesis scenarios; heartbeat false alarms."""
+    from formflight.cli.links import links_sweep
+
+    links_sweep(
+        out,
+        err,
+        quick,
+        subjects,
+        delays,
+        losses,
+        ranges,
+        bursty,
+        heartbeat_seeds,
+        timeouts,
+        out_dir,
+        processes,
+        as_json,
+    )
+
+
 @app.command("reconfigure-scale", rich_help_panel=STUDY_PANEL)
 def reconfigure_scale_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,

@@ -16,6 +16,7 @@ import numpy as np
 from formflight.io.scenario import builtin_names, load_scenario
 from formflight.metrics import summarize
 from formflight.result import SimResult
+from formflight.studies import links
 from formflight.studies import reconfigure_bench as rb
 from formflight.studies.compare import THESIS_SMC_OVER_LQR, Run, settling_ratios
 
@@ -23,6 +24,8 @@ COMPARISON_SCENARIO = "hierarchical-formation"
 COMPARISON_CASES = ("nominal", "mismatch", "disturbance")
 CONTROLLERS = ("lqr", "smc")
 LANDING_SCENARIO = "moving-platform-landing"
+# The links section's heartbeat study: one seed of links-sweep --quick's.
+LINKS_HEARTBEAT = links.HeartbeatPlan(seeds=(0,), kinds=(True,))
 FAILURE_SCENARIOS = ("engine-failure", "leader-failure")
 
 Advance = Callable[[str], None]
@@ -186,3 +189,18 @@ def _fly(name: str) -> ScenarioRun:
 
     scenario = load_scenario(name)
     return ScenarioRun(name, scenario.description, run(scenario))
+
+
+# ---------------------------------------------------------------- (e) links
+
+
+def collect_links(quick: bool, advance: Advance = _no_progress) -> links.LinksStudy:
+    """The links study (``studies.links``): its quick grid, and the heartbeat study on
+    one seed; in the short suite ``hierarchical-formation`` with LQR-I on a 2 x 2 grid
+    and one heartbeat run each with and without the fault. One step."""
+    if quick:
+        study = links.links_study(links.TINY_GRID, links.SUBJECTS[:1], links.TINY_HEARTBEAT)
+    else:
+        study = links.links_study(links.QUICK_GRID, links.SUBJECTS, LINKS_HEARTBEAT)
+    advance("links study")
+    return study

@@ -25,6 +25,7 @@ from formflight.viz.figures import save_png
 from formflight.viz.plots import plot_result
 
 if TYPE_CHECKING:
+    from formflight.studies.links import LinksStudy
     from formflight.studies.report import ComparisonData, ReconfigurationData, ScenarioRun
 
 # Frames of each animation: full and --quick.
@@ -254,6 +255,95 @@ def draw_failures(ctx: ReportContext, flown: Sequence[ScenarioRun], scenario: st
         )
         files += [*plots, *([anim] if anim else [])]
     return Section("Engine failure (Publication IV)", "failure", body, tuple(files))
+
+
+# ---------------------------------------------------------------- (e) links
+
+
+def draw_links(ctx: ReportContext, study: LinksStudy) -> Section:
+    """Where it breaks (``studies.links``): the grid, the range sweep, the heartbeat study.
+
+    One progress step.
+    """
+    from formflight.viz.links import save_links_figures
+
+    pictures = save_links_figures(study, ctx.folder("links"))
+    ctx.advance("links plots")
+    axes = list(dict.fromkeys(b.axis for b in study.breaking))
+    keyed = {(b.subject, b.criterion, b.axis): b for b in study.breaking}
+    rows = []
+    for s in study.subjects:
+        for c in study.criteria:
+            if any((s.label, c, a) in keyed for a in axes):
+                rows.append([s.label, c, *(_breaking(keyed.get((s.label, c, a))) for a in axes)])
+    breaking = _table(["subject", "criterion", *(f"first failing {a}" for a in axes)], rows)
+    beats = _table(
+        [
+            "fault",
+            "mean loss",
+            "heartbeat timeout [s]",
+            "runs",
+            "false alarms",
+            "per drone-hour (95 % upper)",
+            "detection delay min / median / max [s]",
+            "missed",
+        ],
+        [
+            [
+                "radio failure" if r.fault else "none",
+                f"{r.loss:g} {'bursty' if r.bursty else 'independent'}",
+                f"{r.timeout_s:g}",
+                r.runs,
+                r.false_alarms,
+                f"{_fmt(r.per_drone_hour)} ({_fmt(r.per_drone_hour_upper95)})",
+                " / ".join(_fmt(v) for v in (r.delay_min_s, r.delay_median_s, r.delay_max_s))
+                if r.fault
+                else "-",
+                r.missed if r.fault else "-",
+            ]
+            for r in study.heartbeat_rows
+        ],
+    )
+    grid = study.grid
+    criteria = "".join(
+        f"<li><b>{html.escape(c)}</b>: {html.escape(t)}</li>" for c, t in study.criteria.items()
+    )
+    captions = {
+        "links_grid": "Each subject at each delay and mean loss (independent; bursty: "
+        "Gilbert-Elliott, mean burst 5 packets). Letters: the criteria that fail.",
+        "links_range": "Each subject with a radio range (hard edge), no delay, no loss.",
+        "links_heartbeat": "radio-failure's tree, 20 ms delay and jitter: false alarms per "
+        "drone-hour without a fault (bars: 95 % upper bound), and each fault run's "
+        "detection delay.",
+    }
+    env = study.environment
+    body = (
+        f"<p>Each subject flown with perfect links and at each of delays "
+        f"{_join(grid.delays)} s &times; mean losses {_join(grid.losses)}"
+        + (" (independent and bursty)" if grid.bursty else "")
+        + (f", and ranges {_join(grid.ranges)} m" if grid.ranges else "")
+        + f"; {env['runs']} runs in {env['wall_s']:.0f} s. The full grid is "
+        "<code>formflight links-sweep</code> (docs/communication.md). A run fails:</p>"
+        f"<ul>{criteria}</ul>"
+        + breaking
+        + "".join(_img(ctx, p, captions.get(p.stem, "")) for p in pictures)
+        + "<h3>Heartbeats under loss</h3>"
+        + beats
+    )
+    return Section("Where it breaks: links", "links", body, tuple(pictures))
+
+
+def _breaking(b: Any) -> str:
+    if b is None:
+        return "-"
+    if b.holds:
+        return f"holds to {_fmt(b.tested[-1])}"
+    text = "no limit" if b.value == float("inf") else _fmt(b.value)
+    return text + (" (passes again above)" if b.recovers else "")
+
+
+def _join(values: Sequence[float]) -> str:
+    return ", ".join(f"{v:g}" for v in values)
 
 
 # ---------------------------------------------------------------- HTML
