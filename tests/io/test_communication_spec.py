@@ -17,6 +17,7 @@ from formflight import scenario_from_dict
 from formflight.errors import ScenarioError
 from formflight.io.scenario import parse_scenario
 from formflight.io.schema import EventSpec
+from formflight.planning.radio import ContactRules
 from formflight.simulation.messages import link_settings
 from tests.conftest import RATES
 from tests.io.scenario_equal import scenario_differences
@@ -369,7 +370,7 @@ def test_overrides_resolve_into_the_links_as_documented() -> None:
     np.testing.assert_array_equal(settings.send_fails, [inf, 0.8, inf, 1.2])
     np.testing.assert_array_equal(settings.receive_fails, [inf, 0.8, 1.5, 1.2])
     assert settings.seed == 5 and not settings.perfect
-    r = settings.rules
+    r = ContactRules.of(_scenario().communication)
     assert (r.extrapolate_for, r.hold_after, r.land_after, r.land_speed) == (0.2, 0.8, 2.5, 0.4)
     assert (r.heartbeat_timeout, r.neighbour_radius) == (0.5, 2.5)
 

@@ -41,9 +41,7 @@ def _radio(n: int, send_fails: dict[int, float] | None = None) -> Radio:
     def resolve(sender: np.ndarray, receiver: np.ndarray) -> LinkParams:
         return LinkParams.perfect(sender.size)
 
-    settings = LinkSettings(
-        np.full(n, DT), np.zeros(n), resolve, 0.0, fails, np.full(n, np.inf), 0, RULES
-    )
+    settings = LinkSettings(np.full(n, DT), np.zeros(n), resolve, send_fails=fails)
     return Radio(n, settings, DT)
 
 

@@ -51,13 +51,7 @@ def default_planner(scenario: Scenario, simulate: Simulate | None = None) -> Pla
                 "identifies the loop by simulation; pass simulation.run.probe_simulator(...)"
             )
         leader_planner = landing_guidance(scenario, tree.root, simulate)
-    comm = scenario.communication
-    # The [communication] table's contact rules (same names as ContactRules'), else the defaults.
-    rules = (
-        None
-        if comm is None
-        else ContactRules(**{k: getattr(comm, k) for k in ContactRules.__dataclass_fields__})
-    )
+    rules = ContactRules.of(scenario.communication)
     hierarchy = HierarchyPlanner(
         tree,
         leader_planner,

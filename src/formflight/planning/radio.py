@@ -135,6 +135,14 @@ class ContactRules:
     heartbeat_timeout: float = 0.5
     neighbour_radius: float = 3.0
 
+    @classmethod
+    def of(cls, table: object | None) -> ContactRules:
+        """The rules a ``[communication]`` table sets (keys of the same names); the
+        defaults without one."""
+        if table is None:
+            return cls()
+        return cls(**{name: getattr(table, name) for name in cls.__dataclass_fields__})
+
 
 @dataclass(frozen=True)
 class LinkSettings:
@@ -156,7 +164,6 @@ class LinkSettings:
         (the default).
     seed : int
         Seed of the draws.
-    rules : ContactRules
     perfect : bool
         No loss, no delay, no range, every drone sending every tick, no radio failure,
         and every drone knowing every other's setpoint (the default without a
@@ -170,7 +177,6 @@ class LinkSettings:
     send_fails: np.ndarray | None = None
     receive_fails: np.ndarray | None = None
     seed: int = 0
-    rules: ContactRules = ContactRules()
     perfect: bool = False
 
     @classmethod

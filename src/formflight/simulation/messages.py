@@ -15,11 +15,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from formflight.planning.radio import ContactRules, LinkParams, LinkSettings
+from formflight.planning.radio import LinkParams, LinkSettings
 
 if TYPE_CHECKING:
     from formflight.io.scenario import Scenario
-    from formflight.io.schema import CommunicationSpec
 
 _SCALARS = ("delay", "jitter", "loss", "range", "range_soft")
 _BURST = ("p_bad", "p_good", "loss_good", "loss_bad")
@@ -40,19 +39,6 @@ def _fields(table: Any, base: bool) -> dict[str, float]:
     if base and np.isinf(out["range_soft"]):
         out["range_soft"] = out["range"]
     return out
-
-
-def _rules(comm: CommunicationSpec | None) -> ContactRules:
-    if comm is None:
-        return ContactRules()
-    return ContactRules(
-        extrapolate_for=comm.extrapolate_for,
-        hold_after=comm.hold_after,
-        land_after=comm.land_after,
-        land_speed=comm.land_speed,
-        heartbeat_timeout=comm.heartbeat_timeout,
-        neighbour_radius=comm.neighbour_radius,
-    )
 
 
 def link_settings(scenario: Scenario) -> LinkSettings:
@@ -120,5 +106,4 @@ def link_settings(scenario: Scenario) -> LinkSettings:
         send_fails=sends,
         receive_fails=hears,
         seed=scenario.seed,
-        rules=_rules(comm),
     )
