@@ -209,3 +209,17 @@ def test_the_moves_are_counted_and_their_distances_summed() -> None:
     assert m.moves == {"count": 2, "distance_m": pytest.approx(2 * 1.118034, abs=1e-12)}
     assert m.failed_drone == "S1"  # the first failure is the one reported
     assert m.formation_error_after_m == pytest.approx(0.0, abs=1e-12)  # F2 on S1's slot
+
+
+def test_a_swarm_whose_every_drone_is_declared_out_has_no_formation_to_measure() -> None:
+    # Over bad enough links every healthy drone can be declared silent (and S1 never found):
+    # no drone is left in the formation, so there is no formation error and no reformation.
+    pos = _positions({name: name for name in IDS})
+    events = [Event(T_FAIL, "rotor_failure", IDS.index("S1"), "rotor 1 of S1")] + [
+        Event(T_DETECT, "radio_lost", IDS.index(name), f"{name}: by hand")
+        for name in IDS
+        if name != "S1"
+    ]
+    m = failure_metrics(_result(pos, events), COLLISION)
+    assert np.isnan(m.formation_error_after_m) and np.isnan(m.reformation_time_s)
+    assert m.false_alarms == len(IDS) - 1 and np.isnan(m.detection_delay_s)

@@ -142,7 +142,7 @@ def _formation_error(result: SimResult, moves: list[SlotMove], failed: set[int])
     slot_of = np.arange(result.n_drones)
     for m in moves:
         slot_of[m.drone] = m.slot_to
-    members = np.array([d for d in range(result.n_drones) if d not in failed])
+    members = np.array([d for d in range(result.n_drones) if d not in failed], dtype=int)
     leader = members[slot_of[members] == tree.root]
     if leader.size != 1:
         return np.zeros(0)
