@@ -383,8 +383,16 @@ def fly(job: Job) -> Outcome:
     """Fly ``job`` and return its outcome (the unit of work of ``map_runs``)."""
     from formflight.simulation.run import run
 
-    result = run(job.scenario(), controller=job.subject.controller)
-    return outcome_of(result, job.subject, job.point, job.heartbeat_timeout, job.fault)
+    try:
+        result = run(job.scenario(), controller=job.subject.controller)
+        return outcome_of(result, job.subject, job.point, job.heartbeat_timeout, job.fault)
+    except Exception as exc:  # which of hundreds of runs it was, beside the traceback
+        where = "perfect links" if job.point is None else job.point.label
+        exc.add_note(
+            f"links study: {job.subject.label} over {where}, seed {job.seed}, "
+            f"heartbeat timeout {job.heartbeat_timeout}, fault {job.fault}"
+        )
+        raise
 
 
 # ---------------------------------------------------------------- judging
