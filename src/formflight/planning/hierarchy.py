@@ -624,6 +624,8 @@ class HierarchyPlanner:
         rate *= np.minimum(1.0, self.max_speed / np.maximum(speed, 1e-12))
         guess = heard.plan[:, :3] + rate * np.where(stale, heard.age, 0.0)[:, None]
         s_view, s_other, s_guess = viewer[stale], other[stale], guess[stale]
+        # Where each viewer stood from its guess: the same in every round of the guard.
+        d_before = np.linalg.norm(prev[s_view, :3] - s_guess, axis=1)
         n = self.tree.n_drones
 
         def seen() -> tuple[np.ndarray, np.ndarray]:
@@ -640,7 +642,6 @@ class HierarchyPlanner:
             closer = np.linalg.norm(out[a, :3] - out[b, :3], axis=1) < before
             ok = linked & closer
             d_new = np.linalg.norm(out[s_view, :3] - s_guess, axis=1)
-            d_before = np.linalg.norm(prev[s_view, :3] - s_guess, axis=1)
             close = (d_new < self.safe_distance) & (d_new < d_before)
             return (np.concatenate([a[ok], s_view[close]]),
                     np.concatenate([b[ok], s_other[close]]))  # fmt: skip
