@@ -26,7 +26,7 @@ demo: $(VENV)/.base ffmpeg
 
 # Where each thesis scenario breaks as its links degrade (docs/communication.md): the full
 # delay x loss x range grid and the heartbeat study into LINKS_OUT (links.json and the
-# figures); about 750 runs, half an hour on two cores. `formflight links-sweep --quick`
+# figures); 752 runs, about 11 minutes on two cores. `formflight links-sweep --quick`
 # is the few-minute version.
 LINKS_OUT ?= $(RESULTS)/links
 links-study: $(VENV)/.base

@@ -159,6 +159,7 @@ def test_collisions_false_alarms_and_missed_faults_fail_at_the_first() -> None:
     cases = [
         ({"collisions": 1}, "collision"),
         ({"false_alarms": 1}, "false_alarm"),
+        ({"detection_delay_s": -3.0}, "false_alarm"),  # declared while it was still healthy
         ({"detection_delay_s": math.nan}, "missed"),
     ]
     for changes, criterion in cases:

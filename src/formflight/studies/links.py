@@ -22,7 +22,9 @@ table). Each run is judged on what breaks (:data:`CRITERIA`, our thresholds):
   it. Judged only for a scenario with a deck;
 - ``false_alarm``: a healthy drone declared failed or silent (the failure
   metrics' ``false_alarms``; in a run without a fault every ``failure_detected``
-  or ``radio_lost`` event). Judged only where the scenario detects failures;
+  or ``radio_lost`` event), or the drone that fails declared before its fault
+  (a negative ``detection_delay_s``: it was healthy then). Judged only where
+  the scenario detects failures;
 - ``missed``: the scheduled fault never detected. Judged only with a fault.
 
 The *breaking point* of a criterion along an axis (:func:`breaking_points`)
@@ -74,7 +76,7 @@ CRITERIA: dict[str, str] = {
         "drone ends more than 0.25 m from where it ends with perfect links"
     ),
     "touchdown": "a touchdown faster than 0.3 m/s relative to the deck, or a drone not landed",
-    "false_alarm": "a healthy drone declared failed or silent",
+    "false_alarm": "a healthy drone declared failed or silent (the faulty one before its fault)",
     "missed": "the scheduled fault never detected",
 }
 # One letter per criterion, for the grid's cells (tables and plots).
@@ -460,7 +462,7 @@ def judge(outcome: Outcome, baseline: Outcome) -> Judged:
         # NaN compares False: a run that never settles fails here.
         "settling": not (ratio <= 1.0 + SETTLING_MARGIN and drift <= DRIFT_LIMIT_M),
         "touchdown": not touchdown_ok,
-        "false_alarm": outcome.false_alarms > 0,
+        "false_alarm": outcome.false_alarms > 0 or outcome.detection_delay_s < 0.0,
         "missed": outcome.has_fault and not math.isfinite(outcome.detection_delay_s),
     }
     failed = {c: verdict[c] for c in CRITERIA if applies(c, baseline)}

@@ -179,7 +179,7 @@ def heartbeat_figure(rows: Sequence[HeartbeatRow]) -> Figure:
     left.set_ylim(bottom=0.0)
     left.grid(alpha=0.3)
     if series:
-        left.legend(fontsize=8, title="mean loss", title_fontsize=8)
+        left.legend(fontsize=8, title="mean loss", title_fontsize=8, loc="center")
     right.plot(timeouts, timeouts, ls="--", color="0.5", lw=1, label="the timeout")
     right.set_xticks(timeouts, [f"{t:g}" for t in timeouts])
     right.set_xlabel("heartbeat timeout [s]")
