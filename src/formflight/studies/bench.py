@@ -92,7 +92,9 @@ def ring_levels(n: int, spacing: float = SPACING) -> list[int]:
     away and the tree's links stay within a radio range of a few spacings (a
     geometric branching, levels 1, b, b^2, ..., puts parents tens of spacings away).
     """
-    slots = generate_formation("grid", n, spacing, branching=1).slots
+    # The slots in the generator's outward order; the tree asked for here (two levels,
+    # the cheapest to build) is not the one flown.
+    slots = generate_formation("grid", n, spacing, branching=max(1, n - 1)).slots
     ring = np.ceil(np.linalg.norm(slots, axis=1) / spacing - 1e-9).astype(np.int64)
     sizes = np.bincount(ring)
     return [int(k) for k in sizes[sizes > 0]]
