@@ -223,3 +223,16 @@ def test_a_swarm_whose_every_drone_is_declared_out_has_no_formation_to_measure()
     m = failure_metrics(_result(pos, events), COLLISION)
     assert np.isnan(m.formation_error_after_m) and np.isnan(m.reformation_time_s)
     assert m.false_alarms == len(IDS) - 1 and np.isnan(m.detection_delay_s)
+
+
+def test_the_failing_drone_declared_before_its_fault_is_a_false_alarm() -> None:
+    # A short range can silence S1 before its engine fails: that notice saw nothing of
+    # the fault. It counts as a false alarm, and the delay is negative.
+    pos = _positions({name: name for name in IDS})
+    s1 = IDS.index("S1")
+    events = [
+        Event(T_FAIL - 1.0, "radio_lost", s1, "S1: by hand"),
+        Event(T_FAIL, "rotor_failure", s1, "rotor 1 of S1"),
+    ]
+    m = failure_metrics(_result(pos, events), COLLISION)
+    assert m.false_alarms == 1 and m.detection_delay_s == pytest.approx(-1.0, abs=1e-9)

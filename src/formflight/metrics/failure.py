@@ -97,9 +97,14 @@ def failure_metrics(
     truth = sorted({e.drone for e in failures})
     first = failures[0]
     detected = [e for e in result.events if e.kind in (FAILURE_DETECTED, RADIO_LOST)]
+    # A drone declared before its own fault (as a short range can silence it) is a
+    # false alarm too: that notice saw nothing of the fault. The detection delay then
+    # comes out negative, and says so.
+    fault_at = {d: min(e.time for e in failures if e.drone == d) for d in truth}
+    early = [e for e in detected if e.drone in fault_at and e.time < fault_at[e.drone] - 1e-9]
     hits = [e.time for e in detected if e.drone == first.drone]
     t_detect = hits[0] if hits else math.nan
-    false_alarms = sum(e.drone not in truth for e in detected)
+    false_alarms = sum(e.drone not in truth for e in detected) + len(early)
 
     ids = result.drone_ids
     moves = [parse_move(e, ids) for e in result.events if e.kind == SLOT_MOVE]
