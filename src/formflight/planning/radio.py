@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from formflight.dynamics import layout as L
+from formflight.errors import InvalidArgumentError
 
 # Packet status: in the formation; or out of it, hovering and then landing (it heard
 # nothing for long enough, or was told it has been declared out).
@@ -463,7 +464,7 @@ class Radio:
         slot = (self._count[senders] - 1) % self._h
         for name, value in fields.items():
             if name not in _PLANNED:
-                raise KeyError(f"publish: no packet field {name!r}")
+                raise InvalidArgumentError(f"publish: no packet field {name!r}", source="radio")
             value = np.asarray(value)
             per_drone = value.ndim > 0 and value.shape[0] == drones.size
             self._ring[name][slot, senders] = value[on] if per_drone else value
