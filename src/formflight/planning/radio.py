@@ -325,8 +325,7 @@ class Radio:
         self._rng = np.random.default_rng([s.seed, 0xC0117])
         self._ring_sent = np.full((self._h, n_drones), -np.inf)
         self._ring = _blank((self._h, n_drones))
-        self._empty = _blank(())
-        self._empty_heard = _blank(())
+        self._empty = _blank(())  # a field's value in a packet not yet filled, or none held
         self._pos = np.zeros((n_drones, 3))
         self._said_status = np.full(n_drones, IN_FORMATION, dtype=np.int64)
         self._said_level = np.full(n_drones, -1, dtype=np.int64)
@@ -594,7 +593,7 @@ class Radio:
             if np.any(copied):
                 value[copied] = self._held[name][slots[copied]]
             if np.any(none):
-                value[none] = self._empty_heard[name]
+                value[none] = self._empty[name]
             return value
 
         return Heard(snd, self._held_sent[slots], self.time, read)

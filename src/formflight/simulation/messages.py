@@ -36,8 +36,6 @@ def _fields(table: Any, base: bool) -> dict[str, float]:
     if "burst" in given:
         burst = table.burst
         out |= _NO_BURST if burst is None else {k: float(getattr(burst, k)) for k in _BURST}
-    if base and np.isinf(out["range_soft"]):
-        out["range_soft"] = out["range"]
     return out
 
 
