@@ -17,6 +17,7 @@ import pytest
 from scipy import stats as scipy_stats
 
 from formflight.dynamics import layout as L
+from formflight.errors import InvalidArgumentError
 from formflight.planning.radio import (
     OUT,
     LinkParams,
@@ -540,3 +541,30 @@ def test_a_link_first_listened_to_mid_tick_takes_this_ticks_packet(delay: float)
             radio.listen(*two, both)
         got = radio.receive(np.array([0, 1]))
         np.testing.assert_array_equal(got.state[:, L.VX], [5, 5])  # landed 3 ticks later
+
+
+# -- a planner's own packet field ---------------------------------------------------
+
+
+def test_a_carried_field_travels_with_its_packet_and_is_empty_before() -> None:
+    # Drone 1 publishes the tick number times 10 in a carried field; with a 0.12 s delay
+    # (3 ticks) drone 0 holds at tick k what was published at tick k - 3, the field's
+    # empty value before anything arrived, and a drone may carry a field twice.
+    n, ticks, lag = 2, 12, 3
+    radio = Radio(n, link_settings(n, uniform(delay=0.12), max_delay=0.12))
+    receiver, sender = np.array([0]), np.array([1])
+    held = []
+    for k in range(ticks):
+        radio.begin_tick(k * DT, tagged_state(n, k), np.zeros((n, 4)))
+        radio.listen(receiver, sender, receiver)
+        radio.carry("note", 3, -np.inf)
+        radio.carry("note", 3, -np.inf)
+        heard = radio.receive(np.arange(1))
+        held.append(heard.note[0].copy())
+        radio.publish(np.arange(n), note=np.full((n, 3), 10.0 * k))
+    expect = [np.full(3, 10.0 * (k - lag) if k >= lag else -np.inf) for k in range(ticks)]
+    np.testing.assert_array_equal(held, expect)
+    with pytest.raises(InvalidArgumentError, match="no packet field 'other'"):
+        radio.publish(np.arange(n), other=1.0)
+    with pytest.raises(InvalidArgumentError, match="no packet field 'state'"):
+        radio.publish(np.arange(n), state=np.zeros((n, 12)))

@@ -38,7 +38,7 @@ every packet arrives at once on every link.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Container
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -230,8 +230,14 @@ class Heard:
     report: np.ndarray
 
     def __init__(
-        self, sender: np.ndarray, sent_at: np.ndarray, now: float, read: Callable[[str], np.ndarray]
+        self,
+        sender: np.ndarray,
+        sent_at: np.ndarray,
+        now: float,
+        read: Callable[[str], np.ndarray],
+        names: Container[str] = frozenset(),
     ) -> None:
+        self._names = names
         self.sender = sender
         self.sent_at = sent_at
         self.heard = np.isfinite(sent_at)
@@ -240,7 +246,7 @@ class Heard:
 
     def __getattr__(self, name: str) -> np.ndarray:
         # Only the packet fields reach here: the others are set in __init__.
-        if name not in _FIELD_NAMES:
+        if name.startswith("_") or name not in self._names:
             raise AttributeError(name)
         value = self._read(name)
         setattr(self, name, value)
@@ -248,6 +254,7 @@ class Heard:
 
 
 # Packet fields: name, width (0 for a scalar), dtype, value when nothing was heard.
+# A planner may add its own (``Radio.carry``).
 _FIELDS = (
     ("state", L.N_STATE, np.float64, np.nan),
     ("flown", L.N_SETPOINT, np.float64, np.nan),
@@ -259,14 +266,14 @@ _FIELDS = (
     ("level", 0, np.int64, -1),
     ("report", 0, np.float64, np.nan),
 )
-_PLANNED = tuple(name for name, *_ in _FIELDS[2:])
-_FIELD_NAMES = frozenset(name for name, *_ in _FIELDS)
+_SENT_BY_LOOP = ("state", "flown")
+Field = tuple[str, int, type, object]
 
 
-def _blank(shape: tuple[int, ...]) -> dict[str, np.ndarray]:
+def _blank(shape: tuple[int, ...], fields: tuple[Field, ...] = _FIELDS) -> dict[str, np.ndarray]:
     return {
         name: np.full(shape + ((width,) if width else ()), empty, dtype=dtype)
-        for name, width, dtype, empty in _FIELDS
+        for name, width, dtype, empty in fields
     }
 
 
@@ -324,6 +331,7 @@ class Radio:
         self._h = 2 + math.ceil((s.max_delay + 2.0 * dt_planner) / shortest)
         self._rng = np.random.default_rng([s.seed, 0xC0117])
         self._ring_sent = np.full((self._h, n_drones), -np.inf)
+        self._fields: tuple[Field, ...] = _FIELDS
         self._ring = _blank((self._h, n_drones))
         self._empty = _blank(())  # a field's value in a packet not yet filled, or none held
         self._pos = np.zeros((n_drones, 3))
@@ -455,14 +463,15 @@ class Radio:
         """Fill this tick's packets of ``drones`` with what their planner decided.
 
         Fields: ``plan``, ``target``, ``anchor``, ``transit``, ``status``, ``level``,
-        ``report`` (``Heard``). A drone that sends no packet this tick publishes nothing
-        but its status and level, which its next packets carry until it says otherwise.
+        ``report`` (``Heard``), and any the planner carries (``carry``). A drone that
+        sends no packet this tick publishes nothing but its status and level, which its
+        next packets carry until it says otherwise.
         """
         on = self._sending[drones]
         senders = drones[on]
         slot = (self._count[senders] - 1) % self._h
         for name, value in fields.items():
-            if name not in _PLANNED:
+            if name not in self._empty or name in _SENT_BY_LOOP:
                 raise InvalidArgumentError(f"publish: no packet field {name!r}", source="radio")
             value = np.asarray(value)
             per_drone = value.ndim > 0 and value.shape[0] == drones.size
@@ -470,6 +479,20 @@ class Radio:
             if name in ("status", "level"):
                 said = self._said_status if name == "status" else self._said_level
                 said[drones] = value if per_drone else value
+
+    def carry(self, name: str, width: int, empty: float = np.nan) -> None:
+        """Add a float packet field of ``width`` values (0: a scalar), ``empty`` until set.
+
+        For what a planner of its own tells the others (``publish``, ``Heard``); packets
+        already sent hold ``empty`` in it. Carrying a field again changes nothing.
+        """
+        if name in self._empty:
+            return
+        spec: Field = (name, width, np.float64, empty)
+        self._fields = (*self._fields, spec)
+        self._ring |= _blank((self._h, self.n), (spec,))
+        self._held |= _blank((self._held_k.size,), (spec,))
+        self._empty |= _blank((), (spec,))
 
     def can_receive(self, time: float) -> np.ndarray:
         """``(N,)`` bool: whose radio still receives at ``time``."""
@@ -495,7 +518,7 @@ class Radio:
         self._held_k = np.concatenate([self._held_k, np.full(m, -1, dtype=np.int64)])
         self._held_sent = np.concatenate([self._held_sent, np.full(m, -np.inf)])
         self._copied = np.concatenate([self._copied, np.zeros(m, dtype=bool)])
-        blank = _blank((m,))
+        blank = _blank((m,), self._fields)
         self._held = {name: np.concatenate([self._held[name], blank[name]]) for name in blank}
 
     def _send(self, slots: np.ndarray) -> None:
@@ -596,4 +619,4 @@ class Radio:
                 value[none] = self._empty[name]
             return value
 
-        return Heard(snd, self._held_sent[slots], self.time, read)
+        return Heard(snd, self._held_sent[slots], self.time, read, self._empty)
