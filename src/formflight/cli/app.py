@@ -224,6 +224,27 @@ def reconfigure_benchmark_command(
     reconfigure_benchmark(out, as_json, quick, seed)
 
 
+@app.command("reconfigure-detected", rich_help_panel=STUDY_PANEL)
+def reconfigure_detected_command(
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    quick: Annotated[bool, typer.Option(help="Two small swarms instead of six.")] = False,
+    seed: Annotated[int, typer.Option(help="Seeds the failure sets and the links.", min=0)] = 0,
+    methods: Annotated[str, typer.Option(help="Assignment methods, comma-separated.")] = (
+        "distance,time,capt,tps"
+    ),
+    faults: Annotated[str, typer.Option(help="engine, radio, or both.")] = "engine,radio",
+    links: Annotated[str, typer.Option(help="perfect, lossy, bursty.")] = ("perfect,lossy,bursty"),
+    gossip: Annotated[
+        bool, typer.Option(help="Packets carry their sender's news of the others.")
+    ] = True,
+) -> None:
+    """The reconfiguration benchmark with the failures in the loop: each survivor reforms
+    on what it detects."""
+    from formflight.cli.reconfigure_detected import reconfigure_detected
+
+    reconfigure_detected(out, as_json, quick, seed, methods, faults, links, gossip)
+
+
 @app.command("landing-sweep", rich_help_panel=STUDY_PANEL)
 def landing_sweep_command(
     scenario: Annotated[str, typer.Argument(help="Built-in name or scenario file.")] = (
