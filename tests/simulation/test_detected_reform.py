@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from formflight.planning.assignment import assign
+from formflight.planning.leaderless_reform import REFORM_PLAN
 from formflight.planning.radio import ContactRules
-from formflight.planning.reconfigure import REFORM_PLAN
 from formflight.planning.recovery import FAILURE_DETECTED, RADIO_LOST
 from formflight.studies import detected_reform as dr
 from formflight.studies import reconfigure_bench as rb

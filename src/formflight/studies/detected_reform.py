@@ -1,7 +1,7 @@
 """Publication V's reconfiguration with the failures in the loop: detected, not told.
 
 ``studies.reconfiguration`` flies survivors who know every failure at t = 0. Here the
-whole swarm flies (``planning.reconfigure.ReconfigurationPlanner``): the failed drones
+whole swarm flies (``planning.leaderless_reform.ReconfigurationPlanner``): the failed drones
 lose an engine (they fall) or their radio (they fall silent) at :data:`FAIL_AT`, and
 each survivor reforms on what its own packets tell it. :func:`fly_detected` flies one
 benchmark instance (``studies.reconfigure_bench.Instance``) and measures what the
@@ -25,8 +25,8 @@ from formflight.metrics import separation
 from formflight.metrics.jsonable import json_ready
 from formflight.planning.assignment import assign
 from formflight.planning.detection import DetectorSettings
+from formflight.planning.leaderless_reform import ReconfigurationPlanner, ReformRule
 from formflight.planning.radio import ContactRules
-from formflight.planning.reconfigure import ReconfigurationPlanner, ReformRule
 from formflight.planning.trajectories import plan_transition
 from formflight.result import SimResult
 from formflight.simulation.run import run
@@ -196,7 +196,7 @@ def fly_detected(
     dt_log : float
         Logging period [s].
     gossip : bool
-        Heartbeats gossiped (``planning.reconfigure.ReformRule``).
+        Heartbeats gossiped (``planning.leaderless_reform.ReformRule``).
     """
     if links not in LINKS:
         raise InvalidArgumentError(f"unknown links {links!r}; one of {', '.join(LINKS)}")
