@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from formflight.errors import InvalidArgumentError
-from formflight.io.scenario import scenario_from_dict
+from formflight.io.scenario import Scenario, scenario_from_dict
 from formflight.metrics import separation
 from formflight.metrics.jsonable import json_ready
 from formflight.planning.assignment import assign
@@ -31,7 +31,7 @@ from formflight.planning.trajectories import plan_transition
 from formflight.result import SimResult
 from formflight.simulation.run import run
 from formflight.studies.bench import LOSSY_LINKS
-from formflight.studies.reconfiguration import HOLD, SETTLE, TOLERANCE
+from formflight.studies.reconfiguration import HOLD, SETTLE, TOLERANCE, reconfiguration_tables
 
 # Ours: when the drones fail [s] (the swarm hovers from t = 0), and the engine that stops.
 FAIL_AT = 1.0
@@ -58,38 +58,23 @@ def detected_scenario(
     seed: int = 0,
     dt_log: float = 0.02,
     name: str = "reconfiguration-detected",
-) -> Any:
+) -> Scenario:
     """The whole swarm hovering at ``positions``; drones ``failed`` fail at ``FAIL_AT``."""
     if fault not in FAULTS:
         raise InvalidArgumentError(f"unknown fault {fault!r}; one of {', '.join(FAULTS)}")
-    period = 0.05
-    duration = math.ceil(duration / period - 1e-9) * period
-    ids = [f"s{i}" for i in range(len(positions))]
-    drones = [
-        {"id": d, "initial_position": xyz}
-        for d, xyz in zip(ids, np.asarray(positions, float).tolist(), strict=True)
-    ]
+    tables = reconfiguration_tables(positions, duration, name, dt_log, seed)
+    tables["simulation"]["on_divergence"] = "crash"  # a failed drone falls to the ground
+    ids = [d["id"] for d in tables["drones"]["list"]]
     if fault == "engine":
-        events = [{"type": "rotor_failure", "time": FAIL_AT, "drone": ids[i], "rotor": ROTOR}
-                  for i in failed]  # fmt: skip
+        tables["events"] = [
+            {"type": "rotor_failure", "time": FAIL_AT, "drone": ids[i], "rotor": ROTOR}
+            for i in failed
+        ]
     else:
-        events = [{"type": "radio_failure", "time": FAIL_AT, "drone": ids[i], "mode": "both"}
-                  for i in failed]  # fmt: skip
-    tables: dict[str, Any] = {
-        "schema_version": 1,
-        "name": name,
-        "duration": duration,
-        "seed": seed,
-        "simulation": {
-            "plant": "nonlinear",
-            "dt_planner": period,
-            "dt_log": dt_log,
-            "on_divergence": "crash",
-        },
-        "controller": {"type": "lqr"},
-        "drones": {"list": drones},
-        "events": events,
-    }
+        tables["events"] = [
+            {"type": "radio_failure", "time": FAIL_AT, "drone": ids[i], "mode": "both"}
+            for i in failed
+        ]
     table = LINKS[links]
     if table is not None:
         tables["communication"] = dict(table)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -36,6 +37,31 @@ from formflight.simulation.run import run
 TOLERANCE = 0.1
 HOLD = 0.5
 SETTLE = 4.0
+
+
+def reconfiguration_tables(
+    positions: np.ndarray,
+    duration: float,
+    name: str = "reconfiguration",
+    dt_log: float = 0.02,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """The tables of :func:`reconfiguration_scenario`, to add to before validation."""
+    period = 0.05
+    duration = math.ceil(duration / period - 1e-9) * period
+    drones = [
+        {"id": f"s{i}", "initial_position": xyz}
+        for i, xyz in enumerate(np.asarray(positions, dtype=float).tolist())
+    ]
+    return {
+        "schema_version": 1,
+        "name": name,
+        "duration": duration,
+        "seed": seed,
+        "simulation": {"plant": "nonlinear", "dt_planner": period, "dt_log": dt_log},
+        "controller": {"type": "lqr"},
+        "drones": {"list": drones},
+    }
 
 
 def reconfiguration_scenario(
@@ -65,21 +91,7 @@ def reconfiguration_scenario(
     Scenario
         Drones ``s0, s1, ...`` in the order of ``positions``, each holding its start.
     """
-    period = 0.05
-    duration = math.ceil(duration / period - 1e-9) * period
-    drones = [
-        {"id": f"s{i}", "initial_position": xyz}
-        for i, xyz in enumerate(np.asarray(positions, dtype=float).tolist())
-    ]
-    tables = {
-        "schema_version": 1,
-        "name": name,
-        "duration": duration,
-        "seed": seed,
-        "simulation": {"plant": "nonlinear", "dt_planner": period, "dt_log": dt_log},
-        "controller": {"type": "lqr"},
-        "drones": {"list": drones},
-    }
+    tables = reconfiguration_tables(positions, duration, name, dt_log, seed)
     return scenario_from_dict(tables, source=f"<{name}>")
 
 
