@@ -236,3 +236,20 @@ def test_the_failing_drone_declared_before_its_fault_is_a_false_alarm() -> None:
     ]
     m = failure_metrics(_result(pos, events), COLLISION)
     assert m.false_alarms == 1 and m.detection_delay_s == pytest.approx(-1.0, abs=1e-9)
+
+
+def test_a_swarm_with_no_healthy_drone_has_no_distance_to_the_failed_one() -> None:
+    # One drone, and it fails: no healthy drone to measure from, so no least distance
+    # (inf), and no collision with it.
+    from formflight.metrics import summarize
+    from formflight.simulation.run import run
+    from tests.conftest import drone, make_scenario
+
+    fault = {"events": [{"type": "rotor_failure", "time": 1.0, "drone": "d0", "rotor": 1}]}
+    scenario = make_scenario(
+        [drone("d0", (0.0, 0.0, 5.0))], duration=3.0, on_divergence="crash", extra=fault
+    )
+    failure = summarize(run(scenario)).failure
+    assert failure is not None
+    assert failure.min_separation_to_failed_m == np.inf
+    assert failure.collisions_with_failed == 0 and failure.collisions_healthy == 0

@@ -129,7 +129,7 @@ def failure_metrics(
         min_separation_healthy_m=float(
             separation.separation_over_time(pos[:, healthy]).min(initial=np.inf)
         ),
-        min_separation_to_failed_m=float(np.nanmin(to_failed)),
+        min_separation_to_failed_m=float(np.nanmin(to_failed, initial=np.inf)),
         collisions_healthy=separation.collision_count(pos[:, healthy], collision_distance),
         collisions_with_failed=int(close[0].sum() + (close[1:] & ~close[:-1]).sum()),
     )
