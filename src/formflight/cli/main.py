@@ -57,14 +57,9 @@ def _exit_status(exc: BaseException, watch: interrupt.Watch) -> int:
         return 130
     if isinstance(exc, typer.Exit):
         return int(exc.exit_code)
-    try:
-        from click import ClickException
-    except ImportError:  # typer >= 0.20 carries its own copy of click
-        from typer._click.exceptions import ClickException
-
-    if isinstance(exc, ClickException):  # usage errors and the like
-        exc.show()
-        return int(exc.exit_code)
+    if isinstance(exc, _click_exceptions()):  # usage errors and the like
+        exc.show()  # type: ignore[attr-defined]  # a ClickException of either copy
+        return int(exc.exit_code)  # type: ignore[attr-defined]
     raise exc
 
 
@@ -85,3 +80,22 @@ def __getattr__(name: str) -> Any:
 
         return getattr(commands, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _click_exceptions() -> tuple[type[Exception], ...]:
+    """The ClickException classes typer may raise: its own copy of click (typer >= 0.20),
+    and click itself, which other packages (dask) install beside it."""
+    found: list[type[Exception]] = []
+    try:
+        from typer._click.exceptions import ClickException as Vendored
+
+        found.append(Vendored)
+    except ImportError:
+        pass
+    try:
+        from click import ClickException
+
+        found.append(ClickException)
+    except ImportError:
+        pass
+    return tuple(found)
