@@ -172,3 +172,10 @@ def test_compare_json_has_one_result_per_case_and_controller() -> None:
 
 def test_compare_rejects_an_unknown_case() -> None:
     _bad(ff("compare", "hierarchical-formation", "--cases", "windy"), "no case 'windy'")
+
+
+def test_an_unknown_option_is_click_s_usage_error_with_no_traceback() -> None:
+    # Whichever copy of click typer raises from (its own, or click installed beside it).
+    res = ff("run", "step-response", "--bogus")
+    assert res.returncode == 2
+    assert "No such option: --bogus" in res.stderr and "Traceback" not in res.stderr
