@@ -24,8 +24,11 @@ from formflight.errors import InvalidArgumentError
 from formflight.io.scenario import Scenario, builtin_names, load_scenario
 from formflight.planning.base import Inbox, Links, Planner, PlannerBase
 from formflight.planning.default import default_planner
+from formflight.planning.detection import DetectorSettings
 from formflight.planning.hierarchy import HierarchyPlanner
 from formflight.planning.landing import _Probe, landing_guidance
+from formflight.planning.leaderless_reform import ReconfigurationPlanner, ReformRule
+from formflight.planning.radio import ContactRules
 from formflight.planning.trajectories import TrajectoryPlanner, plan_transition
 from formflight.simulation.run import probe_simulator
 from tests.conftest import drone, make_scenario
@@ -67,6 +70,10 @@ def built_in_planners() -> list[tuple[str, Planner, Scenario]]:
     starts = start_state(pair)[:, L.POS]
     transition = plan_transition(starts, starts + [0.0, 1.0, 0.0], 1.0, "min_jerk", True)
     out.append(("trajectory", TrajectoryPlanner(transition), pair))
+    rule = ReformRule("line", 2.0, "distance")
+    names = tuple(d.id for d in pair.drones)
+    leaderless = ReconfigurationPlanner(starts, rule, DetectorSettings(), ContactRules(), names)
+    out.append(("leaderless reform", leaderless, pair))
     return out
 
 
