@@ -224,6 +224,63 @@ def reconfigure_benchmark_command(
     reconfigure_benchmark(out, as_json, quick, seed)
 
 
+@app.command("sweep", rich_help_panel=STUDY_PANEL)
+def sweep_command(
+    scenario: Annotated[str, typer.Argument(help="Built-in name or scenario file.")],
+    out_dir: Annotated[Path, typer.Option("--out", help="Folder of the table (runs.parquet).")],
+    settings: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="KEY=V1,V2,...: a dotted key of the scenario and its values."),
+    ] = None,
+    cases: Annotated[str, typer.Option(help="Cases, comma-separated.")] = "nominal",
+    controllers: Annotated[str, typer.Option(help="Controllers, comma-separated.")] = "lqr",
+    seeds: Annotated[str, typer.Option(help="Seeds: 0-199, or 0,3,5-7.")] = "0",
+    scheduler: Annotated[
+        str | None, typer.Option(help="Address of a running dask scheduler (tcp://HOST:PORT).")
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option(help="Worker processes of the local cluster.", min=1)
+    ] = None,
+    batch: Annotated[int | None, typer.Option(help="Runs per task.", min=1)] = None,
+    save_results: Annotated[
+        bool, typer.Option("--save-results", help="Keep each run's result.nc too.")
+    ] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """A grid of runs on dask: settings x cases x controllers x seeds, one Parquet table;
+    run again, it does only the runs missing from the table."""
+    from formflight.cli.sweep import sweep
+
+    sweep(out, scenario, settings or [], cases, controllers, seeds, out_dir, scheduler,
+          workers, batch, save_results, as_json)  # fmt: skip
+
+
+@app.command("tune", rich_help_panel=STUDY_PANEL)
+def tune_command(
+    scenario: Annotated[str, typer.Argument(help="Built-in name or scenario file.")],
+    out_dir: Annotated[Path, typer.Option("--out", help="Folder of the study and the gains.")],
+    controller: Annotated[str, typer.Option(help="lqr or smc.")] = "lqr",
+    trials: Annotated[int, typer.Option(help="Finished trials the study ends with.", min=1)] = (
+        200
+    ),
+    sampler: Annotated[str, typer.Option(help="tpe, random, qmc or grid.")] = "tpe",
+    seed: Annotated[int, typer.Option(help="Seeds the sampler.", min=0)] = 0,
+    scheduler: Annotated[
+        str | None, typer.Option(help="Address of a running dask scheduler (tcp://HOST:PORT).")
+    ] = None,
+    workers: Annotated[
+        int | None, typer.Option(help="Worker processes of the local cluster.", min=1)
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Tune a controller's gains with optuna on dask, under the one specification of
+    docs/studies.md; run again, the study goes on."""
+    from formflight.cli.tune import tune
+
+    tune(out, scenario, controller, trials, sampler, seed, out_dir, scheduler, workers,
+         as_json)  # fmt: skip
+
+
 @app.command("reconfigure-detected", rich_help_panel=STUDY_PANEL)
 def reconfigure_detected_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
