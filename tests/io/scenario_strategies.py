@@ -209,6 +209,10 @@ def _events(draw: _DrawFn, duration: float, ids: list[str]) -> list[dict[str, An
         }
         _maybe(draw, wind, "shape", st.sampled_from(["step", "gust"]))
         _maybe(draw, wind, "drones", st.just("all") | st.lists(st.sampled_from(ids), unique=True))
+        _maybe(draw, wind, "strength_scale", st.lists(_floats(0.0, 3.0), min_size=2,
+                                                      max_size=2).map(sorted))  # fmt: skip
+        _maybe(draw, wind, "heading_spread", _floats(0.0, 3.14))
+        _maybe(draw, wind, "start_jitter", _floats(0.0, 5.0))
         events.append(wind)
     for _ in range(draw(st.integers(0, 2))):
         radio: dict[str, Any] = {

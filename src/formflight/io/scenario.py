@@ -106,6 +106,14 @@ class Wind:
     shape: str
     force: tuple[float, float, float]
     drones: tuple[int, ...]
+    strength_scale: tuple[float, float] = (1.0, 1.0)
+    heading_spread: float = 0.0
+    start_jitter: float = 0.0
+
+    @property
+    def random(self) -> bool:
+        """Whether a run draws its strength, heading or timing from the seed."""
+        return self.strength_scale != (1.0, 1.0) or self.heading_spread > 0 or self.start_jitter > 0
 
 
 @dataclass(frozen=True)
@@ -500,7 +508,11 @@ def _resolve(spec: ScenarioSpec, source: str) -> Scenario:
                         )
                 targets = tuple(index[name] for name in ev.drones)
             fx, fy, fz = ev.force
-            winds.append(Wind(ev.start, ev.end, ev.shape, (fx, fy, fz), targets))
+            lo, hi = ev.strength_scale
+            winds.append(
+                Wind(ev.start, ev.end, ev.shape, (fx, fy, fz), targets, (lo, hi),
+                     ev.heading_spread, ev.start_jitter)
+            )  # fmt: skip
     sc = Scenario(
         name=spec.name,
         description=spec.description,

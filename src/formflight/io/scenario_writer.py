@@ -61,16 +61,21 @@ def scenario_dict(sc: Scenario) -> dict[str, Any]:
     ]
     everyone = tuple(range(sc.n_drones))
     for w in sc.winds:
-        events.append(
-            {
-                "type": "wind",
-                "start": w.start,
-                "end": w.end,
-                "shape": w.shape,
-                "force": list(w.force),
-                "drones": "all" if w.drones == everyone else [ids[i] for i in w.drones],
+        event: dict[str, Any] = {
+            "type": "wind",
+            "start": w.start,
+            "end": w.end,
+            "shape": w.shape,
+            "force": list(w.force),
+            "drones": "all" if w.drones == everyone else [ids[i] for i in w.drones],
+        }
+        if w.random:
+            event |= {
+                "strength_scale": list(w.strength_scale),
+                "heading_spread": w.heading_spread,
+                "start_jitter": w.start_jitter,
             }
-        )
+        events.append(event)
     if events:
         out["events"] = events
     return out

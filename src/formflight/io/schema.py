@@ -9,6 +9,7 @@ number).
 from __future__ import annotations
 
 import inspect
+import math
 from typing import Annotated, Any, Literal
 
 from pydantic import (
@@ -478,11 +479,18 @@ class WindSpec(_Strict):
     shape: Literal["step", "gust"] = "step"
     force: Force
     drones: list[str] | Literal["all"] = "all"
+    # Drawn per run from the scenario's seed (docs/scenarios.md); the defaults draw nothing.
+    strength_scale: Annotated[list[NonNegative], Field(min_length=2, max_length=2)] = [1.0, 1.0]
+    heading_spread: Annotated[float, Field(ge=0, le=math.pi)] = 0.0  # rad
+    start_jitter: NonNegative = 0.0  # s
 
     @model_validator(mode="after")
     def _ordered(self) -> WindSpec:
         if self.end <= self.start:
             raise ValueError(f"end ({self.end}) must be after start ({self.start})")
+        lo, hi = self.strength_scale
+        if hi < lo:
+            raise ValueError(f"strength_scale: [{lo}, {hi}] is not [low, high]")
         return self
 
 

@@ -73,15 +73,46 @@ def probe_simulator(
     return simulate
 
 
+def drawn_winds(scenario: Scenario) -> list[tuple[float, float, np.ndarray]]:
+    """Each wind's start, end [s] and force [N] as this run flies them.
+
+    A wind with ``strength_scale``, ``heading_spread`` or ``start_jitter`` draws, from
+    the scenario's seed (its own stream, so no other draw moves), three uniforms per
+    wind in file order: the force times a factor in ``strength_scale``; its horizontal
+    part turned about z by an angle in [-spread, spread]; start and end moved together
+    by up to ``start_jitter`` either way, no earlier than t = 0. The others fly as
+    written, and with no random wind nothing is drawn.
+    """
+    winds = scenario.winds
+    out = [(w.start, w.end, np.array(w.force, dtype=float)) for w in winds]
+    if not any(w.random for w in winds):
+        return out
+    rng = np.random.default_rng([scenario.seed, 0x3D1])
+    u = rng.random((len(winds), 3))
+    for e, w in enumerate(winds):
+        if not w.random:
+            continue
+        lo, hi = w.strength_scale
+        force = out[e][2] * (lo + (hi - lo) * u[e, 0])
+        turn = w.heading_spread * (2.0 * u[e, 1] - 1.0)
+        c, s = np.cos(turn), np.sin(turn)
+        force[:2] = c * force[0] - s * force[1], s * force[0] + c * force[1]
+        shift = max(w.start_jitter * (2.0 * u[e, 2] - 1.0), -w.start)
+        out[e] = (w.start + shift, w.end + shift, force)
+    return out
+
+
 def _wind_tables(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
     n = scenario.n_drones
     table = np.zeros((len(scenario.winds), K.N_WIND_COLS))
     mask = np.zeros((len(scenario.winds), n), dtype=np.bool_)
-    for e, w in enumerate(scenario.winds):
-        table[e, K.W_T0] = w.start
-        table[e, K.W_T1] = w.end
+    for e, (w, (start, end, force)) in enumerate(
+        zip(scenario.winds, drawn_winds(scenario), strict=True)
+    ):
+        table[e, K.W_T0] = start
+        table[e, K.W_T1] = end
         table[e, K.W_SHAPE] = K.WIND_GUST if w.shape == "gust" else K.WIND_STEP
-        table[e, K.W_FX : K.W_FX + 3] = w.force
+        table[e, K.W_FX : K.W_FX + 3] = force
         mask[e, list(w.drones)] = True
     return table, mask
 
