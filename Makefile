@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 RESULTS ?= results
 
-.PHONY: demo test fuzz mutants lint clean ffmpeg links-study
+.PHONY: demo test fuzz mutants lint clean ffmpeg links-study claim-study
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -31,6 +31,34 @@ demo: $(VENV)/.base ffmpeg
 LINKS_OUT ?= $(RESULTS)/links
 links-study: $(VENV)/.base
 	$(BIN)/formflight links-sweep --out $(LINKS_OUT)
+
+# The thesis's 44 % claim (docs/studies.md): LQR-I, then SMC-PD, then the thesis's literal
+# LQR-I (eq. 42 as printed) tuned by TRIALS trials each under one specification, then
+# every case flown over SEEDS seeds with random winds, and the SMC/LQR ratios with their
+# bootstrap intervals; into CLAIM_OUT.
+CLAIM_OUT ?= $(RESULTS)/claim
+TRIALS ?= 200
+SEEDS ?= 0-99
+WINDS := --set 'cases.disturbance.events[0].strength_scale=[0.5, 1.5]' \
+	--set 'cases.disturbance.events[0].heading_spread=0.5236' \
+	--set 'cases.disturbance.events[1].start_jitter=1.0' \
+	--set 'cases.disturbance.events[2].start_jitter=1.0'
+CLAIM_SWEEP := --cases nominal,mismatch,disturbance --controllers lqr,smc --seeds $(SEEDS) $(WINDS)
+claim-study: $(VENV)/.base
+	$(BIN)/formflight tune hierarchical-formation --controller lqr --trials $(TRIALS) \
+		--out $(CLAIM_OUT)/tune-lqr
+	$(BIN)/formflight tune $(CLAIM_OUT)/tune-lqr/hierarchical-formation-lqr-tuned.toml \
+		--controller smc --trials $(TRIALS) --out $(CLAIM_OUT)/tune-smc
+	$(BIN)/formflight tune $(CLAIM_OUT)/tune-smc/hierarchical-formation-lqr-tuned-smc-tuned.toml \
+		--controller lqr --trials $(TRIALS) --set controller.lqr.integral_error=setpoint \
+		--out $(CLAIM_OUT)/tune-literal
+	$(BIN)/formflight sweep $(CLAIM_OUT)/tune-smc/hierarchical-formation-lqr-tuned-smc-tuned.toml \
+		$(CLAIM_SWEEP) --out $(CLAIM_OUT)/tuned
+	$(BIN)/formflight sweep \
+		$(CLAIM_OUT)/tune-literal/hierarchical-formation-lqr-tuned-smc-tuned-lqr-tuned.toml \
+		$(CLAIM_SWEEP) --out $(CLAIM_OUT)/literal
+	$(BIN)/formflight sweep-summary $(CLAIM_OUT)/tuned
+	$(BIN)/formflight sweep-summary $(CLAIM_OUT)/literal
 
 # ffmpeg makes MP4 animations; without it they are GIFs, so a failed install is no error.
 ffmpeg:

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from formflight.errors import InvalidArgumentError
 from formflight.io.scenario import load_scenario
 from formflight.io.schema import LQRSpec, SMCSpec
 from formflight.metrics import summarize
@@ -89,3 +90,17 @@ def test_the_best_gains_are_a_scenario_file_with_the_file_s_cases(tmp_path: Path
     assert tuned.controller.type == "lqr"
     np.testing.assert_array_equal(tuned.controller.lqr.q_state, want.lqr.q_state)
     np.testing.assert_array_equal(tuned.controller.lqr.q_integral, want.lqr.q_integral)
+
+
+def test_a_setting_is_laid_over_the_tuned_file_and_names_its_own_study(tmp_path: Path) -> None:
+    from formflight.studies.sweep import parse_setting
+
+    literal = [parse_setting('controller.lqr.integral_error="setpoint"')]
+    target = tn.write_tuned("hierarchical-formation", "lqr", ONE, tmp_path / "t.toml", literal)
+    tuned = load_scenario(str(target))
+    assert tuned.controller.lqr.integral_error == "setpoint"
+    assert tn.study_name("hierarchical-formation", "lqr", "tpe", literal) != tn.study_name(
+        "hierarchical-formation", "lqr", "tpe"
+    )
+    with pytest.raises(InvalidArgumentError, match="one value"):
+        tn.tuned_text("hierarchical-formation", [parse_setting("formation.max_speed=1,2")])

@@ -255,6 +255,20 @@ def sweep_command(
           workers, batch, save_results, as_json)  # fmt: skip
 
 
+@app.command("sweep-summary", rich_help_panel=STUDY_PANEL)
+def sweep_summary_command(
+    folder: Annotated[Path, typer.Argument(help="A sweep's --out folder.")],
+    numerator: Annotated[str, typer.Option(help="Controller on top of the ratio.")] = "smc",
+    denominator: Annotated[str, typer.Option(help="Controller below.")] = "lqr",
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Per case of a sweep: one controller's mean settling time over another's, paired by
+    seed, with a bootstrap interval; the shares that settle, collide and crash."""
+    from formflight.cli.sweep_summary import sweep_summary
+
+    sweep_summary(out, folder, numerator, denominator, as_json)
+
+
 @app.command("tune", rich_help_panel=STUDY_PANEL)
 def tune_command(
     scenario: Annotated[str, typer.Argument(help="Built-in name or scenario file.")],
@@ -271,6 +285,10 @@ def tune_command(
     workers: Annotated[
         int | None, typer.Option(help="Worker processes of the local cluster.", min=1)
     ] = None,
+    settings: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="KEY=VALUE: a dotted key of the scenario, laid over it."),
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Tune a controller's gains with optuna on dask, under the one specification of
@@ -278,7 +296,7 @@ def tune_command(
     from formflight.cli.tune import tune
 
     tune(out, scenario, controller, trials, sampler, seed, out_dir, scheduler, workers,
-         as_json)  # fmt: skip
+         as_json, settings)  # fmt: skip
 
 
 @app.command("reconfigure-detected", rich_help_panel=STUDY_PANEL)

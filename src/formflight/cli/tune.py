@@ -27,6 +27,7 @@ def tune(
     scheduler: str | None,
     workers: int | None,
     as_json: bool,
+    settings: list[str] | None = None,
 ) -> None:
     """Tune, keep the study in ``out_dir``, write the best gains as a scenario file."""
     if controller not in tn.KNOBS:
@@ -35,9 +36,10 @@ def tune(
         raise FormflightError(f"--sampler: {sampler!r} is not one of {', '.join(tn.SAMPLERS)}")
     if out_dir.exists() and not out_dir.is_dir():
         raise FormflightError(f"{out_dir}: --out: exists and is not a folder")
-    from formflight.io.scenario import load_scenario
+    from formflight.studies.sweep import parse_setting
 
-    load_scenario(scenario)
+    sets = [parse_setting(t) for t in settings or []]
+    tn.tuned_text(scenario, sets)  # one value per setting, before anything starts
     console = Console(stderr=True)
     with Progress(
         TextColumn(f"tune {controller}"), BarColumn(), MofNCompleteColumn(),
@@ -54,13 +56,13 @@ def tune(
         try:
             with dask_client(scheduler, workers) as client:
                 study = tn.tune(scenario, controller, trials, out_dir / STUDY_FILE, client,
-                                sampler, seed, show)  # fmt: skip
+                                sampler, seed, show, sets)  # fmt: skip
         except BaseException:
             bar.live.transient = True
             raise
     best = tn.best_feasible(study)
     summary: dict[str, object] = {
-        "study": tn.study_name(scenario, controller, sampler),
+        "study": tn.study_name(scenario, controller, sampler, sets),
         "storage": str(out_dir / STUDY_FILE),
         "trials": len(study.trials),
         "best": None,
@@ -68,7 +70,7 @@ def tune(
     if best is not None:
         name = Path(scenario).stem
         target = tn.write_tuned(scenario, controller, best.params,
-                                out_dir / f"{name}-{controller}-tuned.toml")  # fmt: skip
+                                out_dir / f"{name}-{controller}-tuned.toml", sets)  # fmt: skip
         summary["best"] = {
             "trial": best.number,
             "settling_time_s": best.value,

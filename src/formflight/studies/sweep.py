@@ -150,6 +150,17 @@ def _put(tables: dict[str, Any], key: str, value: Any, create: bool) -> bool:
     return True
 
 
+def laid_over(text: str, params: Sequence[tuple[str, Any]]) -> dict[str, Any]:
+    """The tables of scenario ``text`` with each ``(key, value)`` set in them, and in
+    every ``[cases.NAME]`` that sets the same key (so a setting wins in every case)."""
+    tables = tomllib.loads(text)
+    for key, value in params:
+        _put(tables, key, value, create=True)
+        for overlay in tables.get("cases", {}).values():
+            _put(overlay, key, value, create=False)
+    return tables
+
+
 @dataclass(frozen=True)
 class RunSpec:
     """One run of a sweep: the settings' values, the case, the controller and the seed."""
@@ -202,11 +213,7 @@ class Sweep:
     def scenario(self, run: RunSpec) -> Any:
         """The run's scenario: the settings laid over the file (and over any case that
         sets the same key, so a setting wins everywhere), its seed, its case."""
-        tables = tomllib.loads(self.text)
-        for key, value in run.params:
-            _put(tables, key, value, create=True)
-            for overlay in tables.get("cases", {}).values():
-                _put(overlay, key, value, create=False)
+        tables = laid_over(self.text, run.params)
         tables["seed"] = run.seed
         return scenario_from_dict(tables, case=run.case, source=self.source)
 

@@ -8,8 +8,9 @@ every other case of the file, no collision, no crash, and every drone ends withi
 
 The search space is the same shape for both: three of the controller's gains
 (:data:`KNOBS`), each scaled from formflight's defaults by a factor in
-[1/10, 10], log-uniform. The ``grid`` sampler is the tuning script's grid, the
-factors 1/3, 1 and 3 for each knob (27 points).
+[1/100, 100], log-uniform: four decades, so that a best trial at the edge of the
+range says the range, not the controller, limits it. The ``grid`` sampler is the
+tuning script's grid, the factors 1/3, 1 and 3 for each knob (27 points).
 
 Trials are evaluated on a dask cluster, several at once (optuna's ask and tell), and
 the study is kept in an optuna journal file, so a tuning run that stops can be run
@@ -18,19 +19,21 @@ again to go on, and the study can be read with optuna's own tools.
 
 from __future__ import annotations
 
+import hashlib
 import itertools
+import json
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from formflight.errors import DivergenceError, InvalidArgumentError
-from formflight.io.scenario import Scenario, load_scenario
+from formflight.io.scenario import Scenario
 
 MAX_OVERSHOOT_PCT = 2.0
 MAX_FINAL_ERROR_M = 0.25  # in the cases other than nominal
-LOW, HIGH = 0.1, 10.0  # the range of every scale factor
+LOW, HIGH = 0.01, 100.0  # the range of every scale factor
 GRID = (1 / 3, 1.0, 3.0)  # the tuning script's factors
 SAMPLERS = ("tpe", "random", "qmc", "grid")
 
@@ -145,7 +148,11 @@ def make_sampler(name: str, seed: int, controller: str) -> Any:
 
     constraints: Callable[[Any], Any] = lambda t: t.user_attrs["violations"]  # noqa: E731
     if name == "tpe":
-        return optuna.samplers.TPESampler(seed=seed, constraints_func=constraints)
+        import warnings
+
+        with warnings.catch_warnings():  # constraints_func is marked experimental
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            return optuna.samplers.TPESampler(seed=seed, constraints_func=constraints)
     if name == "random":
         return optuna.samplers.RandomSampler(seed=seed)
     if name == "qmc":
@@ -192,9 +199,29 @@ class TuneProgress:
     best: float = math.inf
 
 
-def study_name(source: str, controller: str, sampler: str) -> str:
-    """The study's name in its storage: one study per scenario, controller and sampler."""
-    return f"formflight-{Path(source).stem}-{controller}-{sampler}"
+def study_name(source: str, controller: str, sampler: str, settings: Sequence[Any] = ()) -> str:
+    """The study's name in its storage: one study per scenario, settings, controller and
+    sampler (settings as a short hash)."""
+    name = f"formflight-{Path(source).stem}-{controller}-{sampler}"
+    if settings:
+        pairs = json.dumps([(s.key, list(s.values)) for s in settings])
+        name += "-" + hashlib.sha256(pairs.encode()).hexdigest()[:8]
+    return name
+
+
+def tuned_text(source: str, settings: Sequence[Any] = ()) -> str:
+    """The scenario's TOML text with each ``--set`` setting (one value each) laid over it."""
+    import tomli_w
+
+    from formflight.studies.sweep import laid_over
+
+    text = scenario_text(source)
+    if not settings:
+        return text
+    for s in settings:
+        if len(s.values) != 1:
+            raise InvalidArgumentError(f"--set {s.key}: tuning takes one value, not a list")
+    return tomli_w.dumps(laid_over(text, [(s.key, s.values[0]) for s in settings]))
 
 
 def tune(
@@ -206,6 +233,7 @@ def tune(
     sampler: str = "tpe",
     seed: int = 0,
     on_trial: Callable[[TuneProgress], None] | None = None,
+    settings: Sequence[Any] = (),
 ) -> Any:  # an optuna Study
     """Run the study up to ``trials`` finished trials; the optuna study.
 
@@ -216,14 +244,16 @@ def tune(
     from distributed import as_completed
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    text = scenario_text(source)
-    load_scenario(source)  # a bad file fails here, before the study is made
+    from formflight.io.scenario import parse_scenario
+
+    text = tuned_text(source, settings)
+    parse_scenario(text, source)  # a bad file or setting fails here, before the study
     storage.parent.mkdir(parents=True, exist_ok=True)
     from optuna.storages.journal import JournalFileBackend
 
     backend = JournalFileBackend(str(storage))
     study = optuna.create_study(
-        study_name=study_name(source, controller, sampler),
+        study_name=study_name(source, controller, sampler, settings),
         storage=optuna.storages.JournalStorage(backend),
         sampler=make_sampler(sampler, seed, controller),
         direction="minimize",
@@ -289,16 +319,25 @@ def best_feasible(study: Any) -> Any | None:
     return min(ok, key=lambda t: (t.value, t.number)) if ok else None
 
 
-def write_tuned(source: str, controller: str, scales: dict[str, float], target: Path) -> Path:
-    """The scenario file with ``[controller]`` set to the tuned gains, cases kept."""
+def write_tuned(
+    source: str,
+    controller: str,
+    scales: dict[str, float],
+    target: Path,
+    settings: Sequence[Any] = (),
+) -> Path:
+    """The scenario file (settings laid over) with ``[controller]`` set to the tuned
+    gains, cases kept."""
     import tomllib
 
     import tomli_w
 
     from formflight._atomic import atomic_path
+    from formflight.io.scenario import parse_scenario
 
-    tables = tomllib.loads(scenario_text(source))
-    table = tuned_controller(load_scenario(source), controller, scales)
+    text = tuned_text(source, settings)
+    tables = tomllib.loads(text)
+    table = tuned_controller(parse_scenario(text, source), controller, scales)
     tables["controller"] = table.model_dump(mode="json", exclude_none=True)
     with atomic_path(target) as tmp:
         tmp.write_text(tomli_w.dumps(tables))
