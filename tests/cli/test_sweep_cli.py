@@ -49,7 +49,8 @@ def cluster(tmp_path: Path) -> Iterator[tuple[str, list[subprocess.Popen[str]]]]
     file = tmp_path / "scheduler.json"
     dask = Path(sys.executable).with_name("dask")
     procs = [_start([str(dask), "scheduler", "--host", "127.0.0.1", "--port", "0",
-                     "--no-dashboard", "--scheduler-file", str(file)],
+                     "--no-dashboard", "--dashboard-address", "127.0.0.1:0",
+                     "--scheduler-file", str(file)],
                     tmp_path / "scheduler.log")]  # fmt: skip
     try:
         _until("the scheduler", lambda: file.is_file() and file.stat().st_size > 0, procs)
@@ -58,7 +59,8 @@ def cluster(tmp_path: Path) -> Iterator[tuple[str, list[subprocess.Popen[str]]]]
         for k in range(2):
             procs.append(_start(
                 [str(dask), "worker", address, "--nthreads", "1", "--no-nanny",
-                 "--no-dashboard", "--host", "127.0.0.1", "--death-timeout", "60"],
+                 "--no-dashboard", "--dashboard-address", "127.0.0.1:0", "--host",
+                 "127.0.0.1", "--death-timeout", "60"],
                 tmp_path / f"worker{k}.log",
             ))  # fmt: skip
         yield address, procs

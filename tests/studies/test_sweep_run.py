@@ -18,6 +18,7 @@ from formflight.io.scenario import parse_scenario
 from formflight.metrics import summarize
 from formflight.simulation.run import run
 from formflight.studies import sweep as sw
+from formflight.studies.sweep import LOOPBACK
 
 NOISY = sw.parse_setting("sensor_noise.position=0.0,0.01")  # the seed draws the noise
 
@@ -26,7 +27,10 @@ NOISY = sw.parse_setting("sensor_noise.position=0.0,0.01")  # the seed draws the
 def client() -> Iterator[Any]:
     from distributed import Client
 
-    with Client(processes=False, n_workers=1, threads_per_worker=2, dashboard_address=None) as c:
+    # In this process: no ports but the HTTP servers, on free loopback ports.
+    with Client(processes=False, n_workers=1, threads_per_worker=2, dashboard_address=None,
+                worker_dashboard_address=LOOPBACK,
+                scheduler_kwargs={"dashboard_address": LOOPBACK}) as c:  # fmt: skip
         yield c
 
 

@@ -21,6 +21,7 @@ from formflight.io.schema import LQRSpec, SMCSpec
 from formflight.metrics import summarize
 from formflight.simulation.run import run
 from formflight.studies import tune as tn
+from formflight.studies.sweep import LOOPBACK
 
 ONE = {"q_integral": 1.0, "q_velocity": 1.0, "q_position": 1.0}
 
@@ -29,7 +30,10 @@ ONE = {"q_integral": 1.0, "q_velocity": 1.0, "q_position": 1.0}
 def client() -> Iterator[Any]:
     from distributed import Client
 
-    with Client(processes=False, n_workers=1, threads_per_worker=2, dashboard_address=None) as c:
+    # In this process: no ports but the HTTP servers, on free loopback ports.
+    with Client(processes=False, n_workers=1, threads_per_worker=2, dashboard_address=None,
+                worker_dashboard_address=LOOPBACK,
+                scheduler_kwargs={"dashboard_address": LOOPBACK}) as c:  # fmt: skip
         yield c
 
 

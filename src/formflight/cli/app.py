@@ -269,6 +269,60 @@ def sweep_summary_command(
     sweep_summary(out, folder, numerator, denominator, as_json)
 
 
+@app.command("sweep-plot", rich_help_panel=PICTURE_PANEL)
+def sweep_plot_command(
+    folder: Annotated[Path, typer.Argument(help="A sweep's --out folder.")],
+    out_dir: Annotated[Path, typer.Option("--out", help="Folder for the PNGs.")],
+    tune_dirs: Annotated[
+        list[Path] | None, typer.Option("--tune", help="A tune --out folder (repeatable).")
+    ] = None,
+) -> None:
+    """PNGs of a sweep: settling time per case and controller (box plot and empirical CDF);
+    with --tune, each study's best value over trials and its parameter importances."""
+    from formflight.cli.sweep_plot import sweep_plot
+
+    sweep_plot(folder, out_dir, tune_dirs or [])
+
+
+@app.command("sweep-bench", rich_help_panel=STUDY_PANEL)
+def sweep_bench_command(
+    scenario: Annotated[str, typer.Option(help="Built-in name or scenario file.")] = (
+        "hierarchical-formation"
+    ),
+    runs: Annotated[int, typer.Option(help="Runs per engine and repeat.", min=1)] = 200,
+    repeats: Annotated[int, typer.Option(help="Repeats of each engine.", min=1)] = 3,
+    workers: Annotated[int | None, typer.Option(help="Worker processes.", min=1)] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """The same runs on the dask sweep engine and on the process pool: medians, ratio,
+    and dask's cost per task."""
+    import os
+    import statistics
+
+    from formflight.studies.sweep_bench import OVERHEAD_SHARE, engine_bench
+
+    b = engine_bench(scenario, runs, repeats, workers or os.cpu_count() or 1)
+    summary = {
+        "runs": b.runs, "workers": b.workers, "pool_s": b.pool_s, "dask_s": b.dask_s,
+        "cluster_start_s": b.cluster_start_s, "ratio": b.ratio,
+        "overhead_per_run_s": b.overhead_per_run_s, "task_overhead_s": b.task_overhead_s,
+        "run_s": b.run_s, "batch_for_5_percent": b.batch_for_share,
+    }  # fmt: skip
+    if as_json:
+        sys.stdout.write(json.dumps(summary) + "\n")
+        return
+    med = statistics.median
+    out.print(
+        f"{b.runs} runs of {scenario}, {b.workers} workers, medians of {repeats}: "
+        f"process pool {med(b.pool_s):.1f} s, dask {med(b.dask_s):.1f} s "
+        f"(cluster start {med(b.cluster_start_s):.1f} s), ratio {b.ratio:.3f}; "
+        f"dask adds {b.overhead_per_run_s * 1e3:.1f} ms per run; an empty task costs "
+        f"{b.task_overhead_s * 1e3:.2f} ms of a worker, so {b.batch_for_share} run(s) per "
+        f"task keep it under {OVERHEAD_SHARE:.0%} of a {b.run_s:.2f} s run",
+        markup=False,
+    )
+
+
 @app.command("tune", rich_help_panel=STUDY_PANEL)
 def tune_command(
     scenario: Annotated[str, typer.Argument(help="Built-in name or scenario file.")],

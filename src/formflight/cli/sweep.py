@@ -2,23 +2,16 @@
 
 from __future__ import annotations
 
-import contextlib
 import json
-import logging
-import os
 import sys
-from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from formflight.errors import FormflightError
 from formflight.studies import sweep as sw
-
-# How long the client waits for a scheduler given by address [s].
-CONNECT_TIMEOUT_S = 20
+from formflight.studies.sweep import dask_client
 
 
 def _names(option: str, text: str) -> tuple[str, ...]:
@@ -26,57 +19,6 @@ def _names(option: str, text: str) -> tuple[str, ...]:
     if not names:
         raise FormflightError(f"{option}: give one or more names, got {text!r}")
     return names
-
-
-@contextlib.contextmanager
-def dask_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
-    """A client of the scheduler at ``scheduler``, or of a LocalCluster on loopback.
-
-    The LocalCluster has ``workers`` single-threaded worker processes (default one per
-    core), no dashboard, and ends with the block whatever happens in it.
-    """
-    from distributed import Client, LocalCluster
-
-    # dask's own loggers print tracebacks of what the command reports in one line.
-    for name in list(logging.Logger.manager.loggerDict):
-        if name.split(".")[0] in ("distributed", "tornado", "asyncio", "bokeh"):
-            logging.getLogger(name).setLevel(logging.CRITICAL)
-    if scheduler is not None:
-        _reachable(scheduler)
-        try:
-            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
-        except (OSError, TimeoutError) as exc:
-            raise FormflightError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
-        with client:
-            yield client
-        return
-    n = workers or os.cpu_count() or 1
-    with (
-        LocalCluster(
-            n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-            scheduler_port=0, dashboard_address=None, silence_logs=logging.CRITICAL,
-        ) as cluster,
-        Client(cluster) as client,
-    ):  # fmt: skip
-        yield client
-
-
-def _reachable(address: str) -> None:
-    """Refuse at once a ``tcp://HOST:PORT`` nothing listens on (the client would wait)."""
-    import socket
-    from urllib.parse import urlsplit
-
-    parts = urlsplit(address if "://" in address else f"tcp://{address}")
-    try:
-        port = parts.port
-    except ValueError:
-        raise FormflightError(f"--scheduler {address}: not tcp://HOST:PORT") from None
-    if parts.scheme != "tcp" or parts.hostname is None or port is None:
-        return  # another transport: the client says what is wrong
-    try:
-        socket.create_connection((parts.hostname, port), timeout=5.0).close()
-    except OSError as exc:
-        raise FormflightError(f"--scheduler {address}: cannot connect ({exc})") from None
 
 
 def sweep(

@@ -9,9 +9,9 @@ from pathlib import Path
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from formflight.cli.sweep import dask_client
 from formflight.errors import FormflightError
 from formflight.studies import tune as tn
+from formflight.studies.sweep import dask_client
 
 STUDY_FILE = "study.journal"
 

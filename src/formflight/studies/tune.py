@@ -23,6 +23,7 @@ import hashlib
 import itertools
 import json
 import math
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -148,8 +149,6 @@ def make_sampler(name: str, seed: int, controller: str) -> Any:
 
     constraints: Callable[[Any], Any] = lambda t: t.user_attrs["violations"]  # noqa: E731
     if name == "tpe":
-        import warnings
-
         with warnings.catch_warnings():  # constraints_func is marked experimental
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
             return optuna.samplers.TPESampler(seed=seed, constraints_func=constraints)
@@ -342,3 +341,35 @@ def write_tuned(
     with atomic_path(target) as tmp:
         tmp.write_text(tomli_w.dumps(tables))
     return target
+
+
+def read_studies(
+    storage: Path,
+) -> dict[str, tuple[list[tuple[int, float, bool]], dict[str, float]]]:
+    """Each study in a journal file: its finished trials ``(number, value, feasible)`` and
+    optuna's parameter importances (PED-ANOVA; empty with fewer than two finished trials)."""
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    store = JournalStorage(JournalFileBackend(str(storage)))
+    out = {}
+    for name in optuna.get_all_study_names(store):
+        study = optuna.load_study(study_name=name, storage=store)
+        done = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+        trials = [
+            (t.number, float(t.value),
+             all(v <= 0 for v in t.user_attrs.get("violations", [1.0])))
+            for t in done if t.value is not None
+        ]  # fmt: skip
+        importance: dict[str, float] = {}
+        if len(done) > 1:
+            with warnings.catch_warnings():  # PED-ANOVA (no sklearn needed) is "experimental"
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                evaluator = optuna.importance.PedAnovaImportanceEvaluator()
+                importance = dict(
+                    optuna.importance.get_param_importances(study, evaluator=evaluator)
+                )
+        out[name] = (trials, importance)
+    return out
