@@ -6,32 +6,18 @@ the command against a scheduler and workers started as separate processes.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pyarrow.parquet as pq
-import pytest
 
 from formflight.io.scenario import parse_scenario
 from formflight.metrics import summarize
 from formflight.simulation.run import run
 from formflight.studies import sweep as sw
-from formflight.studies.sweep import LOOPBACK
 
 NOISY = sw.parse_setting("sensor_noise.position=0.0,0.01")  # the seed draws the noise
-
-
-@pytest.fixture(scope="module")
-def client() -> Iterator[Any]:
-    from distributed import Client
-
-    # In this process: no ports but the HTTP servers, on free loopback ports.
-    with Client(processes=False, n_workers=1, threads_per_worker=2, dashboard_address=None,
-                worker_dashboard_address=LOOPBACK,
-                scheduler_kwargs={"dashboard_address": LOOPBACK}) as c:  # fmt: skip
-        yield c
 
 
 def _table(out: Path) -> list[dict[str, Any]]:

@@ -8,7 +8,6 @@ against the tuning script's 27 points; a resumed study against the one it contin
 from __future__ import annotations
 
 import itertools
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -21,20 +20,8 @@ from formflight.io.schema import LQRSpec, SMCSpec
 from formflight.metrics import summarize
 from formflight.simulation.run import run
 from formflight.studies import tune as tn
-from formflight.studies.sweep import LOOPBACK
 
 ONE = {"q_integral": 1.0, "q_velocity": 1.0, "q_position": 1.0}
-
-
-@pytest.fixture(scope="module")
-def client() -> Iterator[Any]:
-    from distributed import Client
-
-    # In this process: no ports but the HTTP servers, on free loopback ports.
-    with Client(processes=False, n_workers=1, threads_per_worker=2, dashboard_address=None,
-                worker_dashboard_address=LOOPBACK,
-                scheduler_kwargs={"dashboard_address": LOOPBACK}) as c:  # fmt: skip
-        yield c
 
 
 def test_a_knob_scales_the_defaults_and_the_file_keeps_the_rest() -> None:
