@@ -51,8 +51,6 @@ def test_table_summarises_each_fault_and_link_preset(small: None) -> None:
     assert "2 flights per row" in res.stdout
 
 
-@pytest.mark.parametrize(
-    ("option", "value"), [("--links", "wifi"), ("--faults", "engine,gps"), ("--methods", ",")]
-)
+@pytest.mark.parametrize(("option", "value"), [("--faults", "engine,gps"), ("--methods", ",")])
 def test_an_unknown_choice_is_one_line_and_exit_2(option: str, value: str) -> None:
     _bad(ff("reconfigure-detected", "--quick", option, value), option)

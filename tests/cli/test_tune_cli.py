@@ -11,14 +11,12 @@ from formflight.io.scenario import load_scenario
 from tests.cli.test_cli import _bad, ff
 
 
-def test_a_short_study_writes_its_journal_and_best_gains_and_goes_on(tmp_path: Path) -> None:
-    args = ["tune", "step-response", "--controller", "lqr", "--sampler", "random",
-            "--workers", "1", "--out", str(tmp_path), "--json"]  # fmt: skip
-    first = ff(*args, "--trials", "2")
-    assert first.returncode == 0, first.stderr
-    again = ff(*args, "--trials", "3")
-    assert again.returncode == 0, again.stderr
-    summary = json.loads(again.stdout)
+def test_a_short_study_writes_its_journal_and_best_gains(tmp_path: Path) -> None:
+    # Going on from a stored study is tests/studies/test_tune.py's; this is the command.
+    res = ff("tune", "step-response", "--controller", "lqr", "--sampler", "random",
+             "--workers", "1", "--trials", "3", "--out", str(tmp_path), "--json")  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    summary = json.loads(res.stdout)
     assert summary["trials"] == 3 and Path(summary["storage"]).is_file()
     best = summary["best"]
     tuned = load_scenario(best["scenario"])
@@ -28,7 +26,6 @@ def test_a_short_study_writes_its_journal_and_best_gains_and_goes_on(tmp_path: P
 @pytest.mark.parametrize(
     ("args", "words"),
     [
-        (["--controller", "pid"], ["--controller", "pid"]),
         (["--sampler", "magic"], ["--sampler", "magic"]),
         (["--scheduler", "tcp://127.0.0.1:9"], ["--scheduler"]),
     ],

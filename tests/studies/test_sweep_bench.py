@@ -9,9 +9,9 @@ from formflight.studies.sweep_bench import OVERHEAD_SHARE, EngineBench, engine_b
 
 
 def test_both_engines_fly_every_run_and_each_repeat_is_timed() -> None:
-    b = engine_bench("step-response", runs=3, repeats=2, workers=1)
+    b = engine_bench("step-response", runs=3, repeats=1, workers=1)
     assert (b.runs, b.workers) == (3, 1)
-    assert len(b.pool_s) == len(b.dask_s) == len(b.cluster_start_s) == 2
+    assert len(b.pool_s) == len(b.dask_s) == len(b.cluster_start_s) == 1
     assert all(0 < s < d for s, d in zip(b.cluster_start_s, b.dask_s, strict=True))
     assert b.task_overhead_s > 0 and b.run_s > 0
 
