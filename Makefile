@@ -34,8 +34,9 @@ links-study: $(VENV)/.base
 
 # The thesis's 44 % claim (docs/studies.md): LQR-I, then SMC-PD, then the thesis's literal
 # LQR-I (eq. 42 as printed) tuned by TRIALS trials each under one specification, then
-# every case flown over SEEDS seeds with random winds, and the SMC/LQR ratios with their
-# bootstrap intervals; into CLAIM_OUT.
+# every case flown over SEEDS seeds with random winds, the SMC/LQR ratios with their
+# bootstrap intervals, and the report with its studies section; into CLAIM_OUT (about
+# 20 minutes on two cores).
 CLAIM_OUT ?= $(RESULTS)/claim
 TRIALS ?= 200
 SEEDS ?= 0-99
@@ -59,6 +60,7 @@ claim-study: $(VENV)/.base
 		$(CLAIM_SWEEP) --out $(CLAIM_OUT)/literal
 	$(BIN)/formflight sweep-summary $(CLAIM_OUT)/tuned
 	$(BIN)/formflight sweep-summary $(CLAIM_OUT)/literal
+	$(BIN)/formflight report --studies $(CLAIM_OUT) --out $(CLAIM_OUT)/report
 
 # ffmpeg makes MP4 animations; without it they are GIFs, so a failed install is no error.
 ffmpeg:

@@ -44,6 +44,7 @@ __all__ = [
     "Section",
     "SectionSpec",
     "build_report",
+    "claim_section",
     "comparison_section",
     "failure_section",
     "landing_section",
@@ -89,6 +90,17 @@ def links_section(ctx: ReportContext) -> Section:
     return draw.draw_links(ctx, studies.collect_links(ctx.quick, ctx.advance))
 
 
+def claim_section(folder: Path) -> SectionSpec:
+    """The studies section: the SMC/LQR claim read from a finished ``make claim-study``
+    folder (nothing is flown; ``build_report(studies=...)``, ``formflight report
+    --studies``)."""
+
+    def build(ctx: ReportContext) -> Section:
+        return draw.draw_claim(ctx, studies.collect_claim(folder, ctx.advance))
+
+    return SectionSpec("claim", "Studies: the SMC/LQR claim", lambda quick: 1, build)
+
+
 def _failure_steps(quick: bool) -> int:
     # A run per scenario, and one animation; one step if none exists yet.
     names = studies.failure_scenarios(quick)
@@ -117,6 +129,7 @@ def build_report(
     quick: bool = False,
     progress: Callable[[str, int, int], None] | None = None,
     sections: Sequence[SectionSpec] | None = None,
+    studies_dir: str | Path | None = None,
 ) -> Path:
     """Run the suite and write ``out_dir/index.html``; returns its path.
 
@@ -130,9 +143,14 @@ def build_report(
         ``progress(label, done, total)`` after each step.
     sections : sequence of SectionSpec, optional
         Default :data:`SECTIONS`.
+    studies_dir : path, optional
+        A finished ``make claim-study`` folder: adds the studies section
+        (:func:`claim_section`) after the others.
     """
     out = Path(out_dir)
     specs = list(SECTIONS if sections is None else sections)
+    if studies_dir is not None:
+        specs.append(claim_section(Path(studies_dir)))
     total = sum(s.steps(quick) for s in specs) + 1
     done = 0
 

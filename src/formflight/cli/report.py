@@ -14,6 +14,10 @@ def report_command(
     quick: Annotated[
         bool, typer.Option(help="The short suite: fewer cases, smaller swarms, fewer frames.")
     ] = False,
+    studies: Annotated[
+        Path | None,
+        typer.Option(help="A finished make claim-study folder: adds the studies section."),
+    ] = None,
 ) -> None:
     """Run the thesis suite and write DIR/index.html with its tables, plots and animations."""
     from rich.console import Console
@@ -24,6 +28,8 @@ def report_command(
 
     if out_dir.exists() and not out_dir.is_dir():
         raise FormflightError(f"{out_dir}: --out: exists and is not a folder")
+    if studies is not None and not studies.is_dir():
+        raise FormflightError(f"{studies}: --studies: not a folder")
     console = Console(stderr=True)
     # A live bar on a terminal; elsewhere (a log) only the finished bar, so a failed
     # or interrupted build leaves nothing but its one line.
@@ -43,7 +49,7 @@ def report_command(
             bar.update(task, description=label, completed=done, total=total)
 
         try:
-            path = build_report(out_dir, quick=quick, progress=progress)
+            path = build_report(out_dir, quick=quick, progress=progress, studies_dir=studies)
         except BaseException:
             bar.live.transient = True  # the terminal's bar goes too
             raise

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -204,3 +205,48 @@ def collect_links(quick: bool, advance: Advance = _no_progress) -> links.LinksSt
         study = links.links_study(links.QUICK_GRID, links.SUBJECTS, LINKS_HEARTBEAT)
     advance("links study")
     return study
+
+
+# ---------------------------------------------------------------- (f) the claim, read back
+
+# The sub-folders ``make claim-study`` writes: sweeps of the tuned pair and of the literal
+# LQR-I against the tuned SMC-PD, and the three tuning studies.
+CLAIM_SWEEPS = {"tuned": "tuned LQR-I and SMC-PD", "literal": "literal LQR-I and tuned SMC-PD"}
+CLAIM_STUDIES = {"tune-lqr": "LQR-I", "tune-smc": "SMC-PD", "tune-literal": "literal LQR-I"}
+
+
+@dataclass(frozen=True)
+class ClaimData:
+    """A finished ``make claim-study`` folder: each sweep's rows and summary, each study's
+    finished trials and importances (``studies.tune.read_studies``)."""
+
+    folder: str
+    sweeps: dict[str, tuple[list[dict], list]]  # label -> (rows, summarize_sweep)
+    studies: dict[str, tuple[list[tuple[int, float, bool]], dict[str, float]]]
+
+
+def collect_claim(folder: Path, advance: Advance = _no_progress) -> ClaimData:
+    """Read the sweeps and tuning studies of a claim folder (nothing is flown). One step."""
+    from formflight.errors import FormflightError
+    from formflight.studies import sweep as sw
+    from formflight.studies.sweep_summary import summarize_sweep
+    from formflight.studies.tune import read_studies
+
+    sweeps = {}
+    for name, label in CLAIM_SWEEPS.items():
+        if (folder / name / sw.TABLE).is_file():
+            rows = sw.read_rows(folder / name)
+            sweeps[label] = (rows, summarize_sweep(rows))
+    studies = {}
+    for name, label in CLAIM_STUDIES.items():
+        journal = folder / name / "study.journal"
+        if journal.is_file():
+            for trials, importance in read_studies(journal).values():
+                studies[label] = (trials, importance)
+    if not sweeps:
+        raise FormflightError(
+            f"{folder}: --studies: no {', '.join(f'{n}/{sw.TABLE}' for n in CLAIM_SWEEPS)} "
+            "here (make claim-study writes them)"
+        )
+    advance("studies")
+    return ClaimData(str(folder), sweeps, studies)

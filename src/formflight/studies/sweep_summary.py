@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -91,8 +92,8 @@ def ratio_interval(
 ) -> tuple[float, float, float]:
     """``mean(numerator) / mean(denominator)`` and its paired bootstrap interval.
 
-    NaN for no pairs; a degenerate sample (every pair the same) has a zero-width
-    interval at the ratio.
+    NaN for no pairs; pairs all in one proportion give a zero-width interval at the
+    ratio; where BCa is undefined (a degenerate jackknife), the percentile interval.
     """
     from scipy import stats
 
@@ -101,19 +102,30 @@ def ratio_interval(
     if a.size == 0:
         return math.nan, math.nan, math.nan
     ratio = float(a.mean() / b.mean())
-    if a.size < 2 or (np.all(a == a[0]) and np.all(b == b[0])):
+    # Every pair in the same proportion (one seed, or a case that draws nothing): every
+    # resample's ratio of means is that proportion, so the interval has no width.
+    if a.size < 2 or np.ptp(a / b) == 0:
         return ratio, ratio, ratio
-    res = stats.bootstrap(
-        (a, b),
-        lambda x, y, axis=-1: np.mean(x, axis=axis) / np.mean(y, axis=axis),
-        paired=True,
-        vectorized=True,
-        n_resamples=RESAMPLES,
-        confidence_level=LEVEL,
-        method="BCa",
-        random_state=np.random.default_rng(seed),
-    )
-    return ratio, float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+    def interval(method: str) -> tuple[float, float]:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # BCa on a degenerate jackknife: NaN, handled
+            res = stats.bootstrap(
+                (a, b),
+                lambda x, y, axis=-1: np.mean(x, axis=axis) / np.mean(y, axis=axis),
+                paired=True,
+                vectorized=True,
+                n_resamples=RESAMPLES,
+                confidence_level=LEVEL,
+                method=method,
+                random_state=np.random.default_rng(seed),
+            )
+        return float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+    low, high = interval("BCa")
+    if not (math.isfinite(low) and math.isfinite(high)):  # BCa undefined: percentile
+        low, high = interval("percentile")
+    return ratio, low, high
 
 
 def summarize_sweep(

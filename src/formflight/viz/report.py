@@ -26,7 +26,12 @@ from formflight.viz.plots import plot_result
 
 if TYPE_CHECKING:
     from formflight.studies.links import LinksStudy
-    from formflight.studies.report import ComparisonData, ReconfigurationData, ScenarioRun
+    from formflight.studies.report import (
+        ClaimData,
+        ComparisonData,
+        ReconfigurationData,
+        ScenarioRun,
+    )
 
 # Frames of each animation: full and --quick.
 FRAMES = 100
@@ -463,3 +468,51 @@ def _fmt(v: Any) -> str:
     if isinstance(v, dict):
         return ", ".join(f"{k}: {_fmt(x)}" for k, x in v.items())
     return str(v)
+
+
+# ---------------------------------------------------------------- (f) the claim
+
+
+def draw_claim(ctx: ReportContext, data: ClaimData) -> Section:
+    """The SMC/LQR claim from a finished study folder: ratios with intervals, shares, and
+    the distributions, tuning histories and importances. No progress step."""
+    from formflight.viz.sweeps import save_sweep_figures
+
+    folder = ctx.folder("studies")
+    histories = {label: trials for label, (trials, _) in data.studies.items()}
+    importances = {label: imp for label, (_, imp) in data.studies.items() if imp}
+    body = [
+        f"<p>Read from <code>{html.escape(data.folder)}</code>, written by <code>make "
+        "claim-study</code> (docs/formations.md, docs/studies.md): each controller tuned by "
+        "the same optuna budget under one specification, then every case flown over the "
+        "seeds. The ratio is of mean swarm settling times, paired by seed, with a 95 % "
+        "bootstrap interval. The thesis reports 0.56 in the nominal case.</p>"
+    ]
+    files: list[Path] = []
+    for k, (label, (rows, cases)) in enumerate(data.sweeps.items()):
+        body.append(f"<h3>{html.escape(label)}</h3>")
+        body.append(_table(
+            ["case", "pairs", "SMC/LQR", "95 % interval"],
+            [[c.case, c.pairs, _fmt(c.ratio), f"{_fmt(c.ratio_low)} to {_fmt(c.ratio_high)}"]
+             for c in cases],
+        ))  # fmt: skip
+        body.append(_table(
+            ["case", "controller", "runs", "settled", "collided", "crashed",
+             "mean settling [s]", "rotor energy [kJ]"],
+            [[c.case, name, s.runs, f"{s.settled:.0%}", f"{s.collided:.0%}",
+              f"{s.crashed:.0%}", _fmt(s.mean_settling_time_s),
+              _fmt(s.mean_rotor_energy_j / 1e3)]
+             for c in cases for name, s in c.shares.items()],
+        ))  # fmt: skip
+        sub = folder / f"sweep{k}"
+        pictures = save_sweep_figures(sub, rows, histories if k == 0 else None,
+                                      importances if k == 0 else None)  # fmt: skip
+        files += pictures
+        captions = {
+            "settling": "Swarm settling time per case and controller: box plots (runs "
+            "that settle) and empirical CDFs over the seeds.",
+            "tuning": "Best feasible nominal settling time over finished trials, per study.",
+            "importance": "optuna's PED-ANOVA importance of each tuned gain, per study.",
+        }
+        body += [_img(ctx, p, captions.get(p.stem, "")) for p in pictures]
+    return Section("Studies: the SMC/LQR claim", "claim", "".join(body), tuple(files))
