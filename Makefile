@@ -77,8 +77,9 @@ lint: $(VENV)/.dev
 	$(BIN)/ruff format --check src tests
 	$(BIN)/mypy src/formflight
 
+# The suite on every core (pytest-xdist): its slowest tests compile loops of their own.
 test: lint
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n auto
 
 # The fuzzing harness with many more generated inputs than make test tries (about
 # an hour on two cores); FUZZ_EXAMPLES sets the examples per built-in and problem.
