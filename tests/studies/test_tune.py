@@ -19,6 +19,7 @@ from formflight.io.scenario import load_scenario
 from formflight.io.schema import LQRSpec, SMCSpec
 from formflight.metrics import summarize
 from formflight.simulation.run import run
+from formflight.studies import sweep as sw
 from formflight.studies import tune as tn
 
 ONE = {"q_integral": 1.0, "q_velocity": 1.0, "q_position": 1.0}
@@ -42,7 +43,7 @@ def test_a_knob_scales_the_defaults_and_the_file_keeps_the_rest() -> None:
 
 
 def test_the_verdict_is_the_run_flown_directly_and_the_rules_of_the_spec() -> None:
-    text = tn.scenario_text("step-response")
+    text = sw.scenario_text("step-response")
     sc = load_scenario("step-response")
     for scales in (ONE, {"q_integral": 10.0, "q_velocity": 1.0, "q_position": 1.0}):
         verdict = tn.judge(text, "step-response", "lqr", scales)

@@ -221,6 +221,16 @@ class Sweep:
         return scenario_from_dict(tables, case=run.case, source=self.source)
 
 
+def scenario_text(source: str) -> str:
+    """The TOML text of a scenario file or built-in (a one-line error if neither)."""
+    path = Path(source)
+    if path.is_file():
+        return path.read_text()
+    if source in builtin_names():
+        return builtin_text(source)
+    raise ScenarioError("no such file or built-in scenario", source=source)
+
+
 def plan_sweep(
     source: str,
     settings: Sequence[Setting] = (),
@@ -234,13 +244,7 @@ def plan_sweep(
     and each controller designed once, before any run starts; an error is one line
     that names the setting or the key.
     """
-    path = Path(source)
-    if path.is_file():
-        text = path.read_text()
-    elif source in builtin_names():
-        text = builtin_text(source)
-    else:
-        raise ScenarioError("no such file or built-in scenario", source=source)
+    text = scenario_text(source)
     sweep = Sweep(source, text, tuple(settings), tuple(cases), tuple(controllers), tuple(seeds))
     if not (sweep.cases and sweep.controllers and sweep.seeds):
         raise InvalidArgumentError("a sweep needs at least one case, controller and seed")

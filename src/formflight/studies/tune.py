@@ -135,14 +135,6 @@ def judge(text: str, source: str, controller: str, scales: dict[str, float]) -> 
     return Verdict(settle, m.max_overshoot_pct, (*rules, worst), failed)
 
 
-def scenario_text(source: str) -> str:
-    """The TOML text of a scenario file or built-in."""
-    from formflight.io.scenario import builtin_text
-
-    path = Path(source)
-    return path.read_text() if path.is_file() else builtin_text(source)
-
-
 def make_sampler(name: str, seed: int, controller: str) -> Any:
     """An optuna sampler by name; ``grid`` is the tuning script's 27 points."""
     import optuna
@@ -212,7 +204,7 @@ def tuned_text(source: str, settings: Sequence[Any] = ()) -> str:
     """The scenario's TOML text with each ``--set`` setting (one value each) laid over it."""
     import tomli_w
 
-    from formflight.studies.sweep import laid_over
+    from formflight.studies.sweep import laid_over, scenario_text
 
     text = scenario_text(source)
     if not settings:
