@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -57,6 +57,19 @@ def number_list(option: str, text: str, kind: Callable[[str], N], least: N) -> l
         bound = f"positive {name}" if kind is int and least == 1 else f"{name} >= {least}"
         raise FormflightError(f"{option}: give one or more {bound}, got {text!r}")
     return values
+
+
+def name_list(option: str, text: str, allowed: Sequence[str] | None = None) -> tuple[str, ...]:
+    """``a,b,c`` as names, in order, each once; each one of ``allowed`` if given."""
+    names = tuple(dict.fromkeys(w.strip() for w in text.split(",") if w.strip()))
+    if not names:
+        raise FormflightError(f"{option}: give one or more names, got {text!r}")
+    wrong = [n for n in names if allowed is not None and n not in allowed]
+    if wrong:
+        raise FormflightError(
+            f"{option}: {', '.join(wrong)} is not one of {', '.join(allowed or ())}"
+        )
+    return names
 
 
 def write_run(out_dir: Path, result: Any, metrics_text: str) -> None:

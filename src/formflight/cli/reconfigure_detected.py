@@ -11,8 +11,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from formflight.cli.common import fmt
-from formflight.errors import FormflightError
+from formflight.cli.common import fmt, name_list
 from formflight.planning.assignment import METHODS
 from formflight.studies import detected_reform as dr
 from formflight.studies import reconfigure_bench as rb
@@ -44,16 +43,6 @@ def _summary(rows: list[dr.DetectedRow]) -> list[str]:
     ]
 
 
-def _choices(option: str, given: str, allowed: tuple[str, ...]) -> tuple[str, ...]:
-    picked = tuple(v.strip() for v in given.split(",") if v.strip())
-    wrong = [v for v in picked if v not in allowed]
-    if wrong or not picked:
-        raise FormflightError(
-            f"{option}: {', '.join(wrong) or 'nothing'} is not one of {', '.join(allowed)}"
-        )
-    return picked
-
-
 def reconfigure_detected(
     out: Console,
     as_json: bool,
@@ -65,9 +54,9 @@ def reconfigure_detected(
     gossip: bool = True,
 ) -> None:
     """Fly the reconfiguration benchmark with its failures detected in the loop; print it."""
-    picked_methods = _choices("--methods", methods, METHODS)
-    picked_faults = _choices("--faults", faults, dr.FAULTS)
-    picked_links = _choices("--links", links, tuple(dr.LINKS))
+    picked_methods = name_list("--methods", methods, METHODS)
+    picked_faults = name_list("--faults", faults, dr.FAULTS)
+    picked_links = name_list("--links", links, tuple(dr.LINKS))
     swarms = rb.QUICK_SWARMS if quick else rb.SWARMS
     rows = dr.detected_benchmark(
         swarms, picked_methods, picked_faults, picked_links, seed, rb.SPACING, rb.MAX_SPEED,

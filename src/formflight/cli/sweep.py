@@ -9,16 +9,10 @@ from pathlib import Path
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+from formflight.cli.common import name_list
 from formflight.errors import FormflightError
 from formflight.studies import sweep as sw
 from formflight.studies.sweep import dask_client
-
-
-def _names(option: str, text: str) -> tuple[str, ...]:
-    names = tuple(dict.fromkeys(w.strip() for w in text.split(",") if w.strip()))
-    if not names:
-        raise FormflightError(f"{option}: give one or more names, got {text!r}")
-    return names
 
 
 def sweep(
@@ -41,8 +35,8 @@ def sweep(
     plan = sw.plan_sweep(
         scenario,
         [sw.parse_setting(s) for s in settings],
-        _names("--cases", cases),
-        _names("--controllers", controllers),
+        name_list("--cases", cases),
+        name_list("--controllers", controllers),
         sw.parse_seeds(seeds),
     )
     console = Console(stderr=True)

@@ -187,8 +187,9 @@ class ReconfigurationPlanner:
         t = inbox.time
         radio = inbox.radio
         radio.listen(self._links.receiver, self._links.sender, self._links)
-        radio.carry("alive", out_width := self.slots.shape[0], -np.inf)
-        radio.carry("gone", out_width, 0.0)
+        n = self.slots.shape[0]
+        radio.carry("alive", n, -np.inf)
+        radio.carry("gone", n, 0.0)
         if self._started:  # at t = 0 no packet says anything yet
             self._declare(t, radio.receive(self._rows, acted=True))
         self._started = True
@@ -209,7 +210,7 @@ class ReconfigurationPlanner:
         status = np.where(cut, OUT, IN_FORMATION)
         np.fill_diagonal(self._alive, t)
         gone = np.isfinite(self.declared_at).astype(float)
-        radio.publish(np.arange(out_width), plan=out, status=status, alive=self._alive, gone=gone)
+        radio.publish(np.arange(n), plan=out, status=status, alive=self._alive, gone=gone)
         return out
 
     def _declare(self, t: float, heard: Any) -> None:

@@ -32,6 +32,7 @@ from formflight.result import SimResult
 from formflight.simulation.run import run
 from formflight.studies.bench import LOSSY_LINKS
 from formflight.studies.reconfiguration import HOLD, SETTLE, TOLERANCE, reconfiguration_tables
+from formflight.studies.reconfigure_bench import instances
 
 # Ours: when the drones fail [s] (the swarm hovers from t = 0), and the engine that stops.
 FAIL_AT = 1.0
@@ -280,8 +281,6 @@ def detected_benchmark(
     gossip: bool = True,
 ) -> list[DetectedRow]:
     """Every instance of ``swarms`` with every method, fault and link preset, flown."""
-    from formflight.studies.reconfigure_bench import instances
-
     shapes = {s.name: s.shape for s in swarms}
     rows = []
     for inst in instances(swarms, seed):
