@@ -15,7 +15,6 @@ import sys
 import textwrap
 import threading
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -25,26 +24,11 @@ import formflight
 from formflight.distributed.coordinator import LockstepPlanner, split_drones
 from formflight.distributed.zenoh_transport import AgentLost, ZenohTransport
 from tests.cli.test_cli import ff
+from tests.distributed.conftest import hosts_of
 from tests.distributed.test_lockstep import same_run
 from tests.processes import end_group
 
 pytest.importorskip("zenoh")
-
-
-def hosts_of(run_id: str) -> list[int]:
-    """Agent host processes of run ``run_id`` still alive (not zombies)."""
-    found = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            cmd = (entry / "cmdline").read_bytes().split(b"\0")
-            state = (entry / "stat").read_text().rsplit(")", 1)[1].split()[0]
-        except (FileNotFoundError, ProcessLookupError, PermissionError):
-            continue
-        if b"formflight.distributed.host" in cmd and run_id.encode() in cmd and state != "Z":
-            found.append(int(entry.name))
-    return found
 
 
 @pytest.fixture(scope="module")
@@ -55,14 +39,6 @@ def scenario() -> formflight.Scenario:
 @pytest.fixture(scope="module")
 def in_process(scenario: formflight.Scenario) -> formflight.SimResult:
     return formflight.run(scenario)
-
-
-@pytest.fixture
-def runs() -> Iterator[list[str]]:
-    ids: list[str] = []
-    yield ids
-    for run_id in ids:
-        assert not hosts_of(run_id), f"agent hosts of run {run_id} left behind"
 
 
 def fly(

@@ -27,11 +27,28 @@ def run_distributed_command(
     listen: Annotated[
         str, typer.Option(help="The zenoh endpoint the coordinator listens on.")
     ] = "tcp/127.0.0.1:0",
+    realtime: Annotated[
+        bool,
+        typer.Option(
+            help="Pace the physics to the wall clock; each agent ticks on its own "
+            "timer (a plan reaches the others one planner period later)."
+        ),
+    ] = False,
+    deadline: Annotated[
+        float,
+        typer.Option(
+            help="Real time: share of a planner period the answers are waited for.",
+            min=0.05,
+            max=0.95,
+        ),
+    ] = 0.6,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
-    """Fly a scenario with each drone's logic in agent processes over zenoh, in lockstep:
-    the same result.nc and metrics as `formflight run` (docs/distributed.md)."""
+    """Fly a scenario with each drone's logic in agent processes over zenoh, in lockstep
+    (the same result.nc and metrics as `formflight run`) or in real time
+    (docs/distributed.md)."""
     from formflight.distributed.coordinator import LockstepPlanner, host_planner, split_drones
+    from formflight.distributed.realtime import RealtimePlanner, realtime_scenario
     from formflight.distributed.zenoh_transport import ZenohTransport
     from formflight.io.scenario import load_scenario
     from formflight.metrics import summarize
@@ -43,12 +60,22 @@ def run_distributed_command(
     if out_dir is not None and out_dir.exists() and not out_dir.is_dir():
         raise FormflightError(f"{out_dir}: --out: exists and is not a folder")
     host_planner(sc)  # refuse what the agents cannot run before any process starts
+    if realtime:
+        sc = realtime_scenario(sc)
     hosts = split_drones(sc.n_drones, agents_per_process)
+    timings: dict[str, Any] | None = None
     start = time.perf_counter()
-    with ZenohTransport(sc.to_toml(), [d.id for d in sc.drones], hosts, listen) as transport:
+    with ZenohTransport(sc.to_toml(), [d.id for d in sc.drones], hosts, listen,
+                        realtime=realtime) as transport:  # fmt: skip
         started = time.perf_counter()
-        result = run(sc, planner=LockstepPlanner(sc, hosts, transport))
-        flown = time.perf_counter()
+        if realtime:
+            paced = RealtimePlanner(sc, hosts, transport, deadline)
+            result = run(sc, planner=paced)
+            flown = time.perf_counter()
+            timings = paced.finish().summary()
+        else:
+            result = run(sc, planner=LockstepPlanner(sc, hosts, transport))
+            flown = time.perf_counter()
         sends, resends = transport.sends, transport.resends
         lost = sorted(transport.lost())
     summary: dict[str, Any] = {
@@ -67,6 +94,8 @@ def run_distributed_command(
             "run_s": round(flown - started, 3),
         },
     }
+    if timings is not None:
+        summary["agents"]["realtime"] = timings
     if out_dir is not None:
         # The same metrics.json as `formflight run`: the agents' part is printed only.
         plain = {k: v for k, v in summary.items() if k != "agents"}
@@ -75,12 +104,23 @@ def run_distributed_command(
         sys.stdout.write(json.dumps(summary) + "\n")
         return
     a = summary["agents"]
-    out.print(
-        f"{sc.name}: {a['processes']} agent processes, {a['phase_messages']} phase messages "
-        f"({a['resent']} sent again), started in {a['start_s']:.2f} s, flown in "
-        f"{a['run_s']:.2f} s",
-        markup=False,
-    )
+    if timings is None:
+        out.print(
+            f"{sc.name}: {a['processes']} agent processes, {a['phase_messages']} phase "
+            f"messages ({a['resent']} sent again), started in {a['start_s']:.2f} s, flown in "
+            f"{a['run_s']:.2f} s",
+            markup=False,
+        )
+    else:
+        lat = timings["latency_ms"]
+        out.print(
+            f"{sc.name}: {a['processes']} agent processes in real time, started in "
+            f"{a['start_s']:.2f} s, flown in {a['run_s']:.2f} s; {timings['messages']} "
+            f"messages, latency p50 {lat['p50']} ms, p99 {lat['p99']} ms; deadlines missed "
+            f"{sum(timings['deadline_misses'])}, states late {sum(timings['late_states'])}, "
+            f"missed {sum(timings['missed_states'])}",
+            markup=False,
+        )
     if out_dir is not None:
         out.print(f"wrote {out_dir / 'result.nc'} and {out_dir / 'metrics.json'}", markup=False)
 

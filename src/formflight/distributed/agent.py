@@ -62,6 +62,13 @@ PACKET_FIELDS: tuple[tuple[str, int], ...] = (
     ("report", 0),
 )
 PACKET_COLUMNS = 3 + sum(max(w, 1) for _, w in PACKET_FIELDS)
+# The row of a link that has held nothing (``planning.radio.Heard``): sent at -inf, NaN
+# in every float field, not in transit, status OUT, level -1.
+_NOTHING_HEARD = np.concatenate(
+    [[np.nan, np.nan, -np.inf]]
+    + [np.full(max(w, 1), {"transit": 0.0, "status": float(OUT), "level": -1.0}.get(n, np.nan))
+       for n, w in PACKET_FIELDS]
+)  # fmt: skip
 # A publication as one row: drone, then the fields the hierarchy publishes (a field a
 # publication leaves out is NaN here, and not put into the packet).
 PUBLISHED_FIELDS: tuple[tuple[str, int], ...] = (
@@ -135,6 +142,9 @@ class ProxyRadio:
         self._fields: dict[str, np.ndarray] = {}
         self._published: list[np.ndarray] = []
         self._ages: list[np.ndarray] = []
+        # Real time: the newest packet of each (receiver, sender) pair carried.
+        self._pairs: tuple[np.ndarray, np.ndarray] | None = None
+        self._listening = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
 
     def load(self, time: float, packets: np.ndarray) -> None:
         """The packets held on this host's links, one row each (``PACKET_COLUMNS``)."""
@@ -146,12 +156,34 @@ class ProxyRadio:
         self._sent = table[:, 2].copy()
         self._fields = split(table[:, 3:], PACKET_FIELDS)
 
+    def load_pairs(self, time: float, packets: np.ndarray, receivers: np.ndarray) -> None:
+        """Real time: the packets carried now, kept by link (receiver, sender).
+
+        The newest packet of each pair stays until the pair is carried again, so a
+        link this host's planner starts listening to within a tick (after a reform)
+        reads what it last held, or nothing, as the coordinator's radio keeps it.
+        """
+        self.time = time
+        key = receivers[:, 0].astype(np.int64) * self.n + packets[:, 1].astype(np.int64)
+        if self._pairs is None:
+            self._pairs = (np.zeros(0, dtype=np.int64), np.zeros((0, PACKET_COLUMNS)))
+        old_keys, old_rows = self._pairs
+        keep = ~np.isin(old_keys, key)
+        keys = np.concatenate([old_keys[keep], key])
+        rows = np.concatenate([old_rows[keep], packets])
+        order = np.argsort(keys, kind="stable")
+        self._pairs = (keys[order], rows[order])
+
     def listen(self, receiver: np.ndarray, sender: np.ndarray, token: object) -> None:
-        """Nothing: the coordinator listens on the same links for the whole swarm."""
+        """The links read from now on (by pair, in real time); in lockstep nothing:
+        the coordinator listens on the same links for the whole swarm."""
+        self._listening = (np.asarray(receiver, dtype=np.int64), np.asarray(sender, dtype=np.int64))
 
     def receive(self, rows: np.ndarray, acted: bool = False) -> Heard:
         """The packets on link rows ``rows`` (each into one of this host's drones)."""
         rows = np.asarray(rows, dtype=np.int64)
+        if self._pairs is not None:
+            return self._receive_pairs(rows, acted)
         pos = np.searchsorted(self._rows, rows)
         pos = np.minimum(pos, max(self._rows.size - 1, 0))
         have = (self._rows.size > 0) & (self._rows[pos] == rows) if rows.size else np.zeros(0, bool)
@@ -162,6 +194,24 @@ class ProxyRadio:
         heard = Heard(self._sender[pos] if rows.size else np.zeros(0, np.int64), sent,
                       self.time, lambda name: self._fields[name][pos].copy(),
                       frozenset(self._fields))  # fmt: skip
+        if acted:
+            self._ages.append(heard.age)
+        return heard
+
+    def _receive_pairs(self, rows: np.ndarray, acted: bool) -> Heard:
+        """``receive`` from the packets kept by pair (``load_pairs``): a pair never
+        carried has held nothing (``Heard``'s empty link)."""
+        assert self._pairs is not None
+        receiver, sender = self._listening
+        key = receiver[rows] * self.n + sender[rows]
+        keys, table = self._pairs
+        pos = np.minimum(np.searchsorted(keys, key), max(keys.size - 1, 0))
+        have = (keys[pos] == key) if keys.size else np.zeros(key.size, dtype=bool)
+        got = np.tile(_NOTHING_HEARD, (key.size, 1))
+        got[have] = table[pos[have]]
+        fields = split(got[:, 3:], PACKET_FIELDS)
+        heard = Heard(sender[rows], got[:, 2], self.time, lambda name: fields[name].copy(),
+                      frozenset(fields))  # fmt: skip
         if acted:
             self._ages.append(heard.age)
         return heard
@@ -199,6 +249,8 @@ class ProxyRadio:
 
 # What a host needs next, said in every answer (``control`` array).
 PACKETS, VIEWS, GUARD, FINAL, ROUND = 0, 1, 2, 3, 4
+# The most phases a tick may take in one host (the guard's rounds end well before).
+MAX_LOCAL_PHASES = 4096
 # A watched drone's newest packet as one row: sender, sent_at, state, flown, status.
 VIEW_COLUMNS = 2 + L.N_STATE + L.N_SETPOINT + 1
 
@@ -296,18 +348,84 @@ class AgentGroup:
         self._last, self._answer = key, answer
         return answer
 
+    def _begin(self, time: float, states: np.ndarray, packets: np.ndarray, lost: np.ndarray,
+               receivers: np.ndarray | None = None) -> None:  # fmt: skip
+        """Start a tick: the lost drones noticed, the measurements and packets loaded
+        (by link row, or in real time by pair with the links' ``receivers``)."""
+        if lost.size and isinstance(self.planner, RecoveringPlanner):
+            self.planner.notice_lost(lost[:, 0].astype(np.int64).tolist(),
+                                     "its agent is gone (liveliness token lost)")  # fmt: skip
+        own = np.full((self._n, L.N_STATE), np.nan)
+        own[self.drones] = states
+        if receivers is None:
+            self.radio.load(time, packets)
+        else:
+            self.radio.load_pairs(time, packets, receivers)
+        inbox = Inbox(time, own, NO_MESSAGES, self.radio)  # type: ignore[arg-type]
+        self._tick = self.planner.tick(inbox, self.owned)
+
+    def tick_alone(self, time: float, states: np.ndarray, packets: np.ndarray, lost: np.ndarray,
+                   receivers: np.ndarray, views: np.ndarray) -> tuple[np.ndarray, ...]:  # fmt: skip
+        """A whole tick on what this host holds, with no exchange inside it (real time).
+
+        Each phase is answered here: the packets stay as loaded (in real time no
+        packet is of this tick: a drone's plan reaches the others a planner period
+        later, ``distributed.realtime``), the watch phase gets ``views`` (the newest
+        packet of each watched drone, ``VIEW_COLUMNS``, as the coordinator's air
+        holds them), the guard its own setpoints and moves, each guard round its own
+        moves and flag. For the drones owned, these are exactly the answers of the
+        in-process tick on the same packets (no neighbour's packet is fresh, so
+        only the viewer's own rows enter the guard). ``packets`` come with their
+        links' ``receivers`` ``(M, 1)`` and are kept by pair (``ProxyRadio.load_pairs``).
+
+        Returns the arrays of a final answer (the module's docstring), the setpoints
+        last; the (receiver, age) of the packets acted on come with the number of the
+        phase that read them.
+        """
+        self._begin(time, states, packets, lost, receivers)
+        assert self._tick is not None
+        pubs, ages = [], []
+        sent: Any = None
+        for count in range(MAX_LOCAL_PHASES):
+            try:
+                self._phase = self._tick.send(sent) if count else next(self._tick)
+            except StopIteration:
+                self._phase = None
+            pub, age = self.radio.take(self._receivers())
+            pubs.append(pub)
+            ages.append(np.column_stack([age, np.full(age.shape[0], float(count))]))
+            phase = self._phase
+            if phase is None:
+                break
+            if phase.name == "watch":
+                sent = [view_of_rows(views, self._n)]
+            elif phase.name == "guard":
+                sent = (self.hierarchy.current.copy(), np.asarray(phase.moves))
+            elif phase.name == "round":
+                sent = (np.asarray(phase.moves).copy(), bool(phase.flag))
+            else:
+                sent = None
+        else:
+            raise FormflightError(f"agent: a tick took more than {MAX_LOCAL_PHASES} phases")
+        h = self.hierarchy
+        control = np.array([[FINAL, h.links_version, 0.0]])
+        return (np.concatenate(pubs), np.concatenate(ages), control, self._changed_links(),
+                self.planner.current[self.drones].copy())  # fmt: skip
+
+    def _changed_links(self) -> np.ndarray:
+        """The links (receiver, sender, watched) if they changed since last told, else none."""
+        h = self.hierarchy
+        if h.links_version == self._told_links:
+            return np.zeros((0, 3))
+        self._told_links = h.links_version
+        watched = np.zeros(h.links.receiver.size)
+        watched[getattr(h, "watch_rows", np.zeros(0, dtype=np.int64))] = 1.0
+        return np.column_stack([h.links.receiver, h.links.sender, watched]).astype(float)
+
     def _step(self, msg: Message) -> Message:
         sent: Any = None
         if msg.phase == 0:
-            states, packets, lost = msg.arrays
-            if lost.size and isinstance(self.planner, RecoveringPlanner):
-                self.planner.notice_lost(lost[:, 0].astype(np.int64).tolist(),
-                                         "its agent is gone (liveliness token lost)")  # fmt: skip
-            own = np.full((self._n, L.N_STATE), np.nan)
-            own[self.drones] = states
-            self.radio.load(msg.time, packets)
-            inbox = Inbox(msg.time, own, NO_MESSAGES, self.radio)  # type: ignore[arg-type]
-            self._tick = self.planner.tick(inbox, self.owned)
+            self._begin(msg.time, *msg.arrays)
         elif self._expect == PACKETS:
             self.radio.load(msg.time, msg.arrays[0])
         elif self._expect == VIEWS:
@@ -335,10 +453,7 @@ class AgentGroup:
         else:
             self._expect, extra = PACKETS, np.zeros((0, 1))
         h = self.hierarchy
-        links = np.zeros((0, 2))
-        if h.links_version != self._told_links:
-            links = np.column_stack([h.links.receiver, h.links.sender]).astype(float)
-            self._told_links = h.links_version
+        links = self._changed_links()
         flag = float(self._phase.flag) if self._phase is not None else 0.0
         control = np.array([[self._expect, h.links_version, flag]], dtype=float)
         return Message(DONE, self.host, msg.tick, msg.phase, msg.time,

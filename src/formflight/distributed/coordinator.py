@@ -150,12 +150,8 @@ class LockstepPlanner:
         self._tick = 0
         self._rows = self._rows_of(self._links)
         self.phase_messages = 0
-        self._lost: set[int] = set()
-        self._lost_since = np.full(self._last.shape[0], np.inf)
-        self._to_tell: list[int] = []
-        self._own_events: list[Event] = []
-        self._rules = ContactRules.of(scenario.communication)
-        self._dt = scenario.simulation.dt_planner
+        self._gone = LostHosts(scenario, self._hosts)
+        self._lost = self._gone.hosts
 
     def _rows_of(self, links: Links) -> list[np.ndarray]:
         return [np.flatnonzero(np.isin(links.receiver, h)) for h in self._hosts]
@@ -169,7 +165,7 @@ class LockstepPlanner:
     def events(self) -> Sequence[Event]:
         """The planner's decisions so far, as the hosts made them (asked each time), and
         the hosts lost (``host_lost``)."""
-        return sorted([*self._transport.events(), *self._own_events],
+        return sorted([*self._transport.events(), *self._gone.events],
                       key=lambda e: (e.time, e.drone))  # fmt: skip
 
     def setpoints(self, inbox: Inbox) -> np.ndarray:
@@ -183,19 +179,19 @@ class LockstepPlanner:
         radio = inbox.radio
         t = inbox.time
         radio.listen(self._links.receiver, self._links.sender, self._links)
-        self._newly_lost(t)
-        notice = self._notice()
-        self._say_left(radio)
+        self._gone.mark(self._transport.lost(), t)
+        notice = self._gone.notice()
+        lost_packets(radio, self._gone.drones(), self._last)
         out = self._last.copy()
-        packets = [_packets(radio, rows) for rows in self._rows]
+        packets = [packets_on(radio, rows) for rows in self._rows]
         arrays: list[Arrays | None] = [
             (inbox.own_state[h], p, notice) for h, p in zip(self._hosts, packets, strict=True)
         ]
         for phase in range(MAX_PHASES):
             arrays = [None if k in self._lost else a for k, a in enumerate(arrays)]
             got = self._transport.exchange(self._tick, phase, t, arrays)
-            self._newly_lost(t)  # a host lost in this phase answered None
-            self._say_left(radio)
+            self._gone.mark(self._transport.lost(), t)  # a host lost in this phase answered None
+            lost_packets(radio, self._gone.drones(), self._last)
             answers = [a for a in got if a is not None]
             alive = [h for k, h in enumerate(self._hosts) if got[k] is not None]
             self.phase_messages += len(answers)
@@ -207,7 +203,7 @@ class LockstepPlanner:
             self._follow_links(radio, answers)
             acted = []
             for a in answers:
-                _publish(radio, a.arrays[0])
+                publish_table(radio, a.arrays[0])
                 acted.append(a.arrays[1])
             ages = np.concatenate(acted)
             if ages.shape[0]:  # a level's packets acted on: their ages, in level order
@@ -231,52 +227,14 @@ class LockstepPlanner:
                     anyone = any(a.arrays[2][0, 2] > 0 for a in answers)
                     arrays = [(moves, np.array([[float(anyone)]]))] * len(self._hosts)
             else:
-                arrays = [(_packets(radio, rows),) for rows in self._rows]
+                arrays = [(packets_on(radio, rows),) for rows in self._rows]
         else:
             raise FormflightError(f"agents: a tick took more than {MAX_PHASES} phases")
-        gone = self._lost_drones()
-        out[gone] = self.failsafe(gone, t)
+        gone = self._gone.drones()
+        out[gone] = self._gone.failsafe(self._last, gone, t)
         self._tick += 1
         self._last = out.copy()
         return out
-
-    def failsafe(self, drones: np.ndarray, t: float) -> np.ndarray:
-        """What a vehicle whose agent is gone flies ``(K, 4)``: its last setpoint for
-        ``hold_after``, then down at ``land_speed`` (``ContactRules``), as the others
-        predict a drone they no longer hear."""
-        sp = self._last[drones].copy()
-        down = t - self._lost_since[drones] >= self._rules.hold_after - 1e-9
-        sp[down, L.SP_Z] -= self._rules.land_speed * self._dt
-        return sp
-
-    def _newly_lost(self, t: float) -> None:
-        """Mark the drones of hosts lost since the last call, with their events."""
-        fresh = [h for h in sorted(self._transport.lost()) if h not in self._lost]
-        drones = []
-        for h in fresh:
-            self._lost.add(h)
-            for d in self._hosts[h]:
-                self._lost_since[d] = t
-                drones.append(int(d))
-                detail = f"agent host {h}: its liveliness token is gone"
-                self._own_events.append(Event(t, HOST_LOST, int(d), detail))
-        self._to_tell += drones
-
-    def _notice(self) -> np.ndarray:
-        """The lost drones not told to the hosts yet ``(M, 1)``: told now."""
-        told, self._to_tell = self._to_tell, []
-        return np.asarray(told, dtype=float).reshape(-1, 1)
-
-    def _lost_drones(self) -> np.ndarray:
-        if not self._lost:
-            return np.zeros(0, dtype=np.int64)
-        return np.concatenate([self._hosts[h] for h in sorted(self._lost)])
-
-    def _say_left(self, radio: Radio) -> None:
-        """The lost drones' packets of this tick: left the formation, holding their setpoint."""
-        gone = self._lost_drones()
-        if gone.size:
-            radio.publish(gone, plan=self._last[gone], status=np.full(gone.size, OUT))
 
     def _follow_links(self, radio: Radio, answers: list[Message]) -> None:
         """Listen on the links the hosts' planners now listen on, if they changed."""
@@ -287,13 +245,69 @@ class LockstepPlanner:
         if version == self._links_version:
             return
         table = next(a.arrays[3] for a in answers if a.arrays[3].shape[0])
-        self._links = Links(table[:, 0].astype(np.int64), table[:, 1].astype(np.int64))
+        self._links, _ = follow_links(table)
         self._links_version = version
         self._rows = self._rows_of(self._links)
         radio.listen(self._links.receiver, self._links.sender, self._links)
 
 
-def _packets(radio: Radio, rows: np.ndarray) -> np.ndarray:
+class LostHosts:
+    """The agent hosts the network lost, and what their drones fly: the coordinator's
+    record of them (lockstep and real time alike)."""
+
+    def __init__(self, scenario: Scenario, hosts: Sequence[np.ndarray]) -> None:
+        self._hosts = hosts
+        self.hosts: set[int] = set()
+        self.events: list[Event] = []
+        self._since = np.full(scenario.n_drones, np.inf)
+        self._to_tell: list[int] = []
+        self._rules = ContactRules.of(scenario.communication)
+        self._dt = scenario.simulation.dt_planner
+
+    def mark(self, lost: set[int], t: float) -> None:
+        """Mark the drones of the hosts in ``lost`` not marked yet, with their events."""
+        for h in sorted(lost - self.hosts):
+            self.hosts.add(h)
+            for d in self._hosts[h]:
+                self._since[d] = t
+                self._to_tell.append(int(d))
+                detail = f"agent host {h}: its liveliness token is gone"
+                self.events.append(Event(t, HOST_LOST, int(d), detail))
+
+    def notice(self) -> np.ndarray:
+        """The lost drones not told to the hosts yet ``(M, 1)``: told now."""
+        told, self._to_tell = self._to_tell, []
+        return np.asarray(told, dtype=float).reshape(-1, 1)
+
+    def drones(self) -> np.ndarray:
+        """The drones of every lost host."""
+        if not self.hosts:
+            return np.zeros(0, dtype=np.int64)
+        return np.concatenate([self._hosts[h] for h in sorted(self.hosts)])
+
+    def failsafe(self, last: np.ndarray, drones: np.ndarray, t: float) -> np.ndarray:
+        """What a vehicle whose agent is gone flies ``(K, 4)``: its last setpoint (of
+        ``last``) for ``hold_after``, then down at ``land_speed`` (``ContactRules``), as
+        the others predict a drone they no longer hear."""
+        sp = last[drones].copy()
+        down = t - self._since[drones] >= self._rules.hold_after - 1e-9
+        sp[down, L.SP_Z] -= self._rules.land_speed * self._dt
+        return sp
+
+
+def lost_packets(radio: Radio, gone: np.ndarray, last: np.ndarray) -> None:
+    """The lost drones' packets of this tick: left the formation, holding their setpoint."""
+    if gone.size:
+        radio.publish(gone, plan=last[gone], status=np.full(gone.size, OUT))
+
+
+def follow_links(table: np.ndarray) -> tuple[Links, np.ndarray]:
+    """The links a host reported (receiver, sender, watched per row), and the watched rows."""
+    links = Links(table[:, 0].astype(np.int64), table[:, 1].astype(np.int64))
+    return links, np.flatnonzero(table[:, 2] > 0)
+
+
+def packets_on(radio: Radio, rows: np.ndarray) -> np.ndarray:
     """The packets held on link ``rows``, one row each: row, sender, sent_at, the fields."""
     heard = radio.receive(rows)
     values = {name: getattr(heard, name) for name, _ in PACKET_FIELDS}
@@ -301,7 +315,7 @@ def _packets(radio: Radio, rows: np.ndarray) -> np.ndarray:
     return np.column_stack([head, columns(values, PACKET_FIELDS)])
 
 
-def _publish(radio: Radio, table: np.ndarray) -> None:
+def publish_table(radio: Radio, table: np.ndarray) -> None:
     """Put a host's publications (``PUBLISHED_FIELDS`` rows) into its drones' packets."""
     if table.shape[0] == 0:
         return

@@ -7,6 +7,8 @@ stop. It leaves by itself, so nothing is orphaned, when the coordinator's
 token goes away or its session, this host's router, is gone (the coordinator
 ended, or hung past its lease), or when no message has come for ``IDLE_S``.
 
+With ``--realtime`` it ticks on its own timer instead (``realtime.HostClock``).
+
 ``FORMFLIGHT_DROP_PHASES=K`` (for tests of the protocol) makes it ignore every
 K-th phase message, as a lossy network would.
 """
@@ -33,6 +35,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--run", required=True, help="the run id (keys formflight/RUN/...)")
     parser.add_argument("--host", type=int, required=True, help="this host's number")
     parser.add_argument("--drones", required=True, help="comma-separated drone indices")
+    parser.add_argument("--realtime", action="store_true",
+                        help="tick on this host's own timer (distributed.realtime)")  # fmt: skip
     args = parser.parse_args(argv)
 
     import zenoh
@@ -61,8 +65,11 @@ def main(argv: list[str] | None = None) -> int:
         group = AgentGroup(host_planner(scenario), drones, link_settings(scenario))
         group.host = args.host
 
+        left: list[bool] = []
+
         def gone(sample: Any) -> None:
             if sample.kind == zenoh.SampleKind.DELETE:
+                left.append(True)
                 inbox.put(None)  # the coordinator has gone: leave
 
         watch = session.liveliness().declare_subscriber(f"{prefix}/coordinator", gone)
@@ -72,6 +79,21 @@ def main(argv: list[str] | None = None) -> int:
         pub = session.declare_publisher(f"{prefix}/done/{args.host}")
         tokens = [session.liveliness().declare_token(f"{prefix}/alive/{scenario.drones[d].id}")
                   for d in drones]  # fmt: skip
+        if args.realtime:
+            from formflight.distributed.realtime import HostClock
+
+            def get(timeout: float) -> bytes | None:
+                try:
+                    data: bytes | None = inbox.get(timeout=timeout)
+                except queue.Empty:
+                    return None
+                return data
+
+            def stopped() -> bool:
+                return bool(left) or not list(session.info.routers_zid())
+
+            clock = HostClock(group, scenario.simulation.dt_planner, pub.put)
+            return clock.serve(get, stopped, IDLE_S)
         seen = 0
         quiet_since = time.monotonic()
         while True:

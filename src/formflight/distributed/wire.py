@@ -28,9 +28,12 @@ VERSION = 1
 HEADER = struct.Struct("<4sHHIIIdI")
 SHAPE = struct.Struct("<II")
 
-# Message kinds.
-HELLO, PHASE, DONE, STOP, EVENTS = 1, 2, 3, 4, 5
-KIND_NAMES = {HELLO: "hello", PHASE: "phase", DONE: "done", STOP: "stop", EVENTS: "events"}
+# Message kinds. The real-time mode's (``distributed.realtime``): START (the clock's
+# epoch), STATE (a tick's measurements and packets, to a host), ANSWER (a host's tick)
+# and STATS (a host's timing record, asked for at the end).
+HELLO, PHASE, DONE, STOP, EVENTS, START, STATE, ANSWER, STATS = 1, 2, 3, 4, 5, 6, 7, 8, 9
+KIND_NAMES = {HELLO: "hello", PHASE: "phase", DONE: "done", STOP: "stop", EVENTS: "events",
+              START: "start", STATE: "state", ANSWER: "answer", STATS: "stats"}  # fmt: skip
 
 
 class WireError(FormflightError):

@@ -37,7 +37,18 @@ from typing import Any
 import numpy as np
 
 from formflight.distributed.agent import bytes_events
-from formflight.distributed.wire import DONE, EVENTS, PHASE, STOP, Message, decode, encode
+from formflight.distributed.wire import (
+    ANSWER,
+    DONE,
+    EVENTS,
+    PHASE,
+    START,
+    STATS,
+    STOP,
+    Message,
+    decode,
+    encode,
+)
 from formflight.errors import FormflightError
 from formflight.result import Event
 
@@ -53,6 +64,8 @@ MAX_SENDS = 40
 GRACE_S = 3.0
 # The tick number of the request for the events, after the last tick.
 EVENTS_TICK = 2**32 - 1
+# And of the request for a real-time host's record.
+STATS_TICK = 2**32 - 2
 # A zenoh key chunk: no separators, wildcards or reserved characters.
 _CHUNK = re.compile(r"^[^/*$?#\s]+$")
 
@@ -119,10 +132,11 @@ class ZenohTransport:
     def __init__(self, scenario_text: str, drone_ids: Sequence[str],
                  hosts: Sequence[Sequence[int]], listen: str = "tcp/127.0.0.1:0",
                  spawn: bool = True, env: dict[str, str] | None = None,
-                 stop_on_loss: bool = False) -> None:  # fmt: skip
+                 stop_on_loss: bool = False, realtime: bool = False) -> None:  # fmt: skip
         import zenoh
 
         self.stop_on_loss = stop_on_loss
+        self.realtime = realtime
         self._lost: set[int] = set()
         for d in drone_ids:
             check_chunk("drone id", d)
@@ -166,7 +180,8 @@ class ZenohTransport:
         """The command that runs host ``host`` (the coordinator starts these)."""
         drones = ",".join(str(d) for d in self.hosts[host])
         return [sys.executable, "-m", "formflight.distributed.host", "--connect", self.endpoint,
-                "--run", self.run_id, "--host", str(host), "--drones", drones]  # fmt: skip
+                "--run", self.run_id, "--host", str(host), "--drones", drones,
+                *(["--realtime"] if self.realtime else [])]  # fmt: skip
 
     def _start(self, env: dict[str, str] | None) -> None:
         full = {**os.environ, **(env or {})}
@@ -245,6 +260,47 @@ class ZenohTransport:
                 waiting.discard(msg.host)
             # Anything else is a repeat of an answer already taken: dropped.
         return [answers.get(h) for h in range(len(arrays))]
+
+    # -- real time (distributed.realtime) -----------------------------------------------
+
+    def start_clock(self, epoch: float, ticks: int) -> None:
+        """Tell every host the clock's epoch (wall time of tick 0) and the run's ticks."""
+        start = np.array([[epoch, float(ticks)]])
+        for h, pub in enumerate(self._pubs):
+            pub.put(encode(Message(START, h, 0, 0, 0.0, (start,))))
+
+    def send(self, msg: Message) -> None:
+        """``msg`` to its host."""
+        self._pubs[msg.host].put(encode(msg))
+        self.sends += 1
+
+    def receive(self, until: float) -> Message | None:
+        """The next answer that comes before wall time ``until``, else None."""
+        while True:
+            wait = until - time.time()
+            if wait <= 0:
+                return None
+            try:
+                msg = decode(self._answers.get(timeout=wait))
+            except queue.Empty:
+                return None
+            if msg.kind == ANSWER:
+                return msg
+
+    def host_stats(self, host: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """A real-time host's own record (late and missed states; state latencies [s])."""
+        ask = encode(Message(STATS, host, STATS_TICK, 0, 0.0))
+        self._pubs[host].put(ask)
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline:
+            try:
+                msg = decode(self._answers.get(timeout=0.1))
+            except queue.Empty:
+                self._pubs[host].put(ask)
+                continue
+            if msg.kind == DONE and msg.tick == STATS_TICK and msg.host == host:
+                return msg.arrays[0], msg.arrays[1]
+        return None
 
     def lost(self) -> set[int]:
         """The hosts lost so far (``lost_at`` says when each drone's token went)."""

@@ -378,6 +378,13 @@ class HierarchyPlanner:
         self._silent_at[list(silent)] = self._now
         self._build_links()
 
+    def listen_to_neighbours(self) -> None:
+        """Links among neighbours too (each pair of slots within ``neighbour_radius``),
+        as the planner listens when links are not perfect; once."""
+        if not self._neighbours:
+            self._neighbours = True
+            self._build_links()
+
     def _build_links(self) -> None:
         tree = self.tree
         n = tree.n_drones
@@ -448,9 +455,8 @@ class HierarchyPlanner:
         """
         radio = inbox.radio
         mine = _all if owned is None else (lambda rows: rows[owned[rows]])
-        if not radio.perfect and not self._neighbours:
-            self._neighbours = True
-            self._build_links()
+        if not radio.perfect:
+            self.listen_to_neighbours()
         radio.listen(self._links.receiver, self._links.sender, self._links)
         if self.links_version != self._listened:  # new links: listened on before any read
             self._listened = self.links_version

@@ -26,7 +26,7 @@ def probe_scenario(scenario: Scenario, duration: float) -> Scenario:
     -------
     Scenario
         The drone alone at ``PROBE_HOVER``, without formation, deck, landing,
-        failures, wind, noise or plant mismatch.
+        rotor or radio failures, wind, noise or plant mismatch.
     """
     d = dataclasses.replace(
         scenario.drones[0], initial_position=np.array(PROBE_HOVER), initial_yaw=0.0,
@@ -41,6 +41,7 @@ def probe_scenario(scenario: Scenario, duration: float) -> Scenario:
         landing=None,
         failure_detection=None,
         rotor_failures=(),
+        radio_failures=(),
         winds=(),
         noise=NoiseSpec(),
         mismatch=MismatchSpec(),
