@@ -34,7 +34,7 @@ def separation_over_time(positions: np.ndarray) -> np.ndarray:
     if p.shape[1] <= BRUTE_FORCE_MAX:
         dist = _pair_distances(p)
         return dist.min(axis=1, initial=np.inf)
-    least, _, _, _ = cells.scan_samples(p, 0.0)
+    least, _, _ = cells.scan_samples(p, 0.0)
     return least
 
 
@@ -64,7 +64,7 @@ def collision_count(positions: np.ndarray, collision_distance: float) -> int:
         if close.shape[0] == 0:
             return 0
         return int(close[0].sum() + (close[1:] & ~close[:-1]).sum())
-    _, onsets, _, _ = cells.scan_samples(p, collision_distance)
+    _, onsets, _ = cells.scan_samples(p, collision_distance)
     return onsets
 
 

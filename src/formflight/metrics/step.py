@@ -144,7 +144,10 @@ def _step_arrays(
     settled_at = np.where(settled_ok, t[np.minimum(settled, n_t - 1)], np.nan)
     step_time = np.where(valid, t[k], np.nan)
 
-    y = np.einsum("tnc,nc->tn", p - p[k, cols], d) / safe
+    # The dot product term by term in this order, as metrics.accumulate's one pass takes it
+    # (einsum's order is its own, and varies with the build).
+    q = p - p[k, cols]
+    y = ((q[..., 0] * d[:, 0] + q[..., 1] * d[:, 1]) + q[..., 2] * d[:, 2]) / safe
     rise = _first_time(t, (y >= RISE_LIMITS[1] * size) & after) - _first_time(
         t, (y >= RISE_LIMITS[0] * size) & after
     )

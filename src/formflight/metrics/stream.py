@@ -3,11 +3,14 @@
 ``RunningMetrics.update`` takes each ``LogChunk`` in time order (``stream_run``'s
 ``on_chunk``, or ``file_chunks``) and keeps per drone only running sums, extremes
 and the last sample, plus the (T,) series the failure metrics need: distance,
-kinetic and rotor energy, the tracking error, separation and collisions (a cell
-list, ``metrics.cells``), the healthy and failed drones' separations. The step
-response (settling, rise, overshoot) and the formation error are measured
-against the last setpoint and the planner's final slots, which exist only at the
-end: ``finish`` takes them in one more pass over the positions (the file's).
+kinetic and rotor energy, the tracking error, the step response (settling,
+rise, overshoot; ``accumulate.track_step``), separation and collisions (a
+neighbour list on a cell list, ``metrics.cells``), the healthy and failed
+drones' separations. ``finish`` reads samples again only where the end
+decides what they mean: the failure metrics' formation error, measured against
+the planner's final slots, from the detection on; and the step response of a
+drone whose setpoint changed after its step sample (by less than
+``SETPOINT_TOL``, or after a fixed ``step_time``), from its step to that change.
 
 The results equal ``summarize``'s on the same run: counts, minima, maxima,
 indices and times exactly; sums and means (distance, energy, RMS error, mean
@@ -39,21 +42,20 @@ from formflight.metrics.failure import (
     detection_summary,
 )
 from formflight.metrics.landing import landing_metrics
-from formflight.metrics.step import RISE_LIMITS, SETPOINT_TOL, StepMetrics
+from formflight.metrics.step import SETPOINT_TOL, StepMetrics
 from formflight.metrics.summary import (
-    DroneMetrics,
     Metrics,
     SwarmMetrics,
     _nanmax,
     _swarm_settling,
     collision_distance_of,
+    drone_metrics,
 )
-from formflight.result import CRASHED, DIVERGED, LANDED, STATUS_NAMES, LogChunk, SimResult
+from formflight.result import CRASHED, DIVERGED, LANDED, LogChunk, SimResult
 
-# Yields the samples once more; given variable names, only those are needed.
+# Yields the samples once more: ``again(names, start=0, stop=None)``, only the variables
+# named (the others have no columns) of samples ``start`` to before ``stop``.
 Chunks = Callable[..., Iterator[LogChunk]]
-# What the step response and the formation error read.
-_POSITIONS = ("states", "setpoints")
 
 
 class _Pairs:
@@ -64,13 +66,10 @@ class _Pairs:
         self.distance = distance
         self.least = math.inf
         self.count = 0
-        self.previous: np.ndarray | None = None
-        self.guess: float | None = None
+        self.memory: cells.PairMemory | None = None
 
     def update(self, points: np.ndarray) -> None:
-        least, onsets, self.previous, self.guess = cells.scan_samples(
-            points, self.distance, self.previous, self.guess
-        )
+        least, onsets, self.memory = cells.scan_samples(points, self.distance, self.memory)
         self.least = min(self.least, float(least.min(initial=np.inf)))
         self.count += onsets
 
@@ -107,7 +106,9 @@ class RunningMetrics:
         self.pairs = _Pairs(self.collision_distance)
         sim = scenario.simulation
         n_log = round(scenario.duration / sim.dt_control) // round(sim.dt_log / sim.dt_control) + 1
-        self._step = _StepSearch(n, np.arange(n_log) * sim.dt_log, scenario.metrics.step_time)
+        time = np.arange(n_log) * sim.dt_log
+        band = scenario.metrics.settling_band
+        self._step = _StepSearch(n, time, scenario.metrics.step_time, band)
         self._power_scale = energy.rotor_power_scale(plants)
         # The drones with a scheduled fault: known from the scenario, as the events say.
         faulty = {f.drone for f in scenario.rotor_failures if f.time <= scenario.duration}
@@ -132,9 +133,11 @@ class RunningMetrics:
         pos = L.pos(chunk.states)
         if self.samples == 0:
             self._first_pos = pos[0].copy()
+        states = np.ascontiguousarray(chunk.states)
+        setpoints = np.ascontiguousarray(chunk.setpoints)
         accumulate.accumulate(
-            np.ascontiguousarray(chunk.states),
-            np.ascontiguousarray(chunk.setpoints),
+            states,
+            setpoints,
             np.ascontiguousarray(chunk.rotor_thrusts),
             np.ascontiguousarray(chunk.time, dtype=float),
             self._last,
@@ -147,7 +150,7 @@ class RunningMetrics:
             child, parent, offset = self._tree
             gap = pos[:, child] - pos[:, parent] - offset
             self._gap2.append(np.sum(gap * gap, axis=-1))
-        self._step.update(chunk)
+        self._step.update(chunk.first, states, setpoints)
         self.pairs.update(pos)
         if self.truth.size:
             self._failure_samples(pos)
@@ -168,9 +171,11 @@ class RunningMetrics:
         self._close_failed = close[-1].copy()
 
     def finish(self, result: SimResult, again: Chunks) -> Metrics:
-        """The metrics, ``summarize``'s fields; ``again()`` yields the chunks once more.
+        """The metrics, ``summarize``'s fields.
 
-        ``result`` is the run's outcome (its log arrays may be empty).
+        ``result`` is the run's outcome (its log arrays may be empty); ``again``
+        (``Chunks``) yields samples once more, asked only for those the end decides
+        on (the module docstring says which; often none).
         """
         n, t_count = self.n, self.samples
         step = self._step.finish(again, result.time, result.settling_band)
@@ -179,25 +184,16 @@ class RunningMetrics:
         efficiency = energy.energy_efficiency(np.stack((pos_first, pos_last)), rotor_energy)
         kinetic_mean = kinetic_sum / t_count
         status = np.asarray(result.status)
-        columns = {
-            "settling_time_s": step.settling_time_s,
-            "rise_time_s": step.rise_time_s,
-            "overshoot_pct": step.overshoot_pct,
-            "rms_error_m": np.sqrt(err2 / t_count),
-            "final_error_m": final_err,
-            "distance_m": distance,
-            "mean_kinetic_energy_j": kinetic_mean,
-            "max_kinetic_energy_j": kinetic_max,
-            "rotor_energy_j": rotor_energy,
-            "energy_efficiency_m_per_kj": efficiency,
-            "touchdown_speed_mps": np.asarray(result.touchdown_speed, dtype=float),
-        }
-        rows = {key: np.asarray(value, dtype=float).tolist() for key, value in columns.items()}
-        drones = tuple(
-            DroneMetrics(
-                id=drone_id, status=STATUS_NAMES[int(status[i])], **{k: rows[k][i] for k in rows}
-            )
-            for i, drone_id in enumerate(result.drone_ids)
+        drones = drone_metrics(
+            result,
+            step,
+            rms_error=np.sqrt(err2 / t_count),
+            final_error=final_err,
+            distance=distance,
+            mean_kinetic_energy=kinetic_mean,
+            max_kinetic_energy=kinetic_max,
+            rotor_energy=rotor_energy,
+            energy_efficiency=efficiency,
         )
         settling, mean_settling = _swarm_settling(step)
         total_energy = float(rotor_energy.sum())
@@ -245,17 +241,21 @@ class RunningMetrics:
     def _failure(self, result: SimResult, again: Chunks) -> FailureMetrics:
         detection = detection_summary(result)
         setup = _formation_setup(result, detection.moves, detection.failed)
+        time = np.arange(self.samples) * self.scenario.simulation.dt_log
         if setup is None:
             error = np.zeros(0)
         else:
             members, leader, want = setup
-            parts = []
-            for chunk in again(_POSITIONS):
+            # Only the samples from the detection on decide the reformation time (the
+            # earlier ones, NaN here, cannot), and the last the error after: those are read.
+            from_detection = np.flatnonzero(time >= detection.t_detect - 1e-9)
+            start = int(from_detection[0]) if from_detection.size else self.samples - 1
+            error = np.full(self.samples, np.nan)
+            for chunk in again(("states",), start=start):
                 pos = L.pos(chunk.states)
                 rel = pos[:, members] - pos[:, leader]
-                parts.append(np.linalg.norm(rel - want, axis=-1).max(axis=1))
-            error = np.concatenate(parts) if parts else np.zeros(0)
-        time = np.arange(self.samples) * self.scenario.simulation.dt_log
+                rows = slice(chunk.first, chunk.first + pos.shape[0])
+                error[rows] = np.linalg.norm(rel - want, axis=-1).max(axis=1)
         reform = _reformation_time(time, error, detection.t_detect, detection.threshold, 1.0)
         return detection.metrics(
             reformation_time=reform,
@@ -270,89 +270,63 @@ class RunningMetrics:
 class _StepSearch:
     """``step.step_metrics`` of all drones out of core (as ``_step_arrays`` computes them).
 
-    ``update`` finds, chunk by chunk, each drone's step sample k, the setpoint
-    before it, the position at k and the last setpoint; ``finish`` measures
-    settling, rise and overshoot against that last setpoint in one more pass.
+    ``update`` finds each drone's step and measures its response on the way
+    (``accumulate.track_step``); ``finish`` reads again only the samples a drone
+    whose setpoint changed after its step sample lacks: from the step to that change.
     """
 
-    def __init__(self, n: int, time: np.ndarray, step_time: float | None) -> None:
-        self.n = n
+    def __init__(self, n: int, time: np.ndarray, step_time: float | None, band: float) -> None:
         self.step_time = step_time
+        self.band = band
         self.k_fixed = None if step_time is None else int(np.searchsorted(time, step_time - 1e-9))
-        self.k = np.zeros(n, dtype=np.int64)
-        self.has_change = np.zeros(n, dtype=bool)
-        self.before = np.zeros((n, 3))
-        self.p_first = np.zeros((n, 3))
-        self.p_at_k = np.zeros((n, 3))
-        self.last_r = np.zeros((n, 3))
+        fixed = -1 if self.k_fixed is None else self.k_fixed
+        self.track, self.response = accumulate.new_step(n, fixed)
 
-    def update(self, chunk: LogChunk) -> None:
-        k_fixed, k, before, p_at_k, last_r = (
-            self.k_fixed, self.k, self.before, self.p_at_k, self.last_r
-        )  # fmt: skip
-        r = chunk.setpoints[..., L.SP_X : L.SP_Z + 1]
-        p = L.pos(chunk.states)
-        if chunk.first == 0:
-            self.p_first = p[0].copy()
-            prev = r[:1]
-        else:
-            prev = last_r[None]
-        moved = np.linalg.norm(np.diff(np.concatenate((prev, r)), axis=0), axis=-1) > SETPOINT_TOL
-        idx = chunk.first + np.arange(r.shape[0])
-        if k_fixed is None:
-            for j in np.flatnonzero(moved.any(axis=1)):
-                if idx[j] == 0:
-                    continue  # no sample before the first
-                hit = moved[j]
-                k[hit] = idx[j]
-                self.has_change |= hit
-                before[hit] = (r[j - 1] if j > 0 else last_r)[hit]
-                p_at_k[hit] = p[j][hit]
-        elif chunk.first <= k_fixed < chunk.first + r.shape[0]:
-            row = k_fixed - chunk.first
-            p_at_k[:] = p[row]
-            before[:] = r[row - 1] if row > 0 else last_r
-        self.last_r = r[-1].copy()
+    def update(self, first: int, states: np.ndarray, setpoints: np.ndarray) -> None:
+        """Take samples ``first ..``: states ``(M, N, 12)`` and setpoints ``(M, N, 4)``."""
+        accumulate.track_step(
+            states,
+            setpoints,
+            first,
+            -1 if self.k_fixed is None else self.k_fixed,
+            self.band,
+            self.track,
+            self.response,
+        )
 
     def finish(self, again: Chunks, t: np.ndarray, band: float) -> StepMetrics:
-        n, t_count, k_fixed = self.n, t.size, self.k_fixed
-        k, has_change, p_first = self.k, self.has_change, self.p_first
-        p_at_k, before = self.p_at_k, self.before
-        if k_fixed is not None:
-            if not 0 <= k_fixed < t_count:
-                raise InvalidArgumentError(
-                    f"{self.step_time} s is outside the samples, [{t[0]:g}, {t[-1]:g}] s",
-                    key="metrics.step_time",
-                )
-            has_change = np.full(n, k_fixed > 0)
-            k = np.full(n, k_fixed)
-        if k_fixed is None or k_fixed == 0:
-            p_at_k = np.where(has_change[:, None], p_at_k, p_first)
-        before = np.where(has_change[:, None], before, p_first)
-        final = self.last_r
-        d = final - before
-        size = np.linalg.norm(d, axis=-1)
+        t_count, k_fixed, track = t.size, self.k_fixed, self.track
+        if k_fixed is not None and not 0 <= k_fixed < t_count:
+            raise InvalidArgumentError(
+                f"{self.step_time} s is outside the samples, [{t[0]:g}, {t[-1]:g}] s",
+                key="metrics.step_time",
+            )
+        if band != self.band:
+            raise InvalidArgumentError(
+                f"the run's settling band {band:g} is not its scenario's {self.band:g}",
+                key="metrics.settling_band",
+            )
+        k, size, safe = track.k, track.size, track.safe
         valid = size > SETPOINT_TOL
-        safe = np.where(valid, size, 1.0)
-        # Pass 2: settling, rise and overshoot from k on.
-        last_out = np.full(n, -1, dtype=np.int64)
-        first_lo = np.full(n, -1, dtype=np.int64)
-        first_hi = np.full(n, -1, dtype=np.int64)
-        peak = np.full(n, -np.inf)
-        for chunk in again(_POSITIONS):
-            p = L.pos(chunk.states)
-            idx = chunk.first + np.arange(p.shape[0])
-            after = idx[:, None] >= k[None, :]
-            err = np.linalg.norm(p - final, axis=-1) / safe
-            outside = (err >= band) & after
-            rows_out = np.where(outside, idx[:, None], -1).max(axis=0)
-            last_out = np.maximum(last_out, rows_out)
-            y = np.einsum("tnc,nc->tn", p - p_at_k, d) / safe
-            for limit, first in ((RISE_LIMITS[0], first_lo), (RISE_LIMITS[1], first_hi)):
-                hit = (y >= limit * size) & after
-                new = (first < 0) & hit.any(axis=0)
-                first[new] = idx[np.argmax(hit[:, new], axis=0)]
-            peak = np.maximum(peak, np.max(np.where(after, y, -np.inf), axis=0))
+        response = self.response
+        # Measured on the way from the last change of the setpoint: a drone whose setpoint
+        # changed after its step sample lacks the samples from its step to that change.
+        lacking = valid & (track.segment > k)
+        if lacking.any():
+            start = np.where(lacking, k, 0)
+            stop = np.where(lacking, track.segment, 0)
+            early = accumulate.new_response(k.size)
+            for chunk in again(("states",), start=int(start.min()), stop=int(stop.max())):
+                accumulate.measure(
+                    np.ascontiguousarray(chunk.states), chunk.first, start, stop, band, track, early
+                )
+            response = accumulate.Response(
+                np.where(response.last_out >= 0, response.last_out, early.last_out),
+                np.where(early.first_low >= 0, early.first_low, response.first_low),
+                np.where(early.first_high >= 0, early.first_high, response.first_high),
+                np.maximum(early.peak, response.peak),
+            )
+        last_out, first_lo, first_hi, peak = response
         settled = np.where(last_out >= 0, last_out + 1, k)
         settled_ok = valid & (settled < t_count)
         settled_at = np.where(settled_ok, t[np.minimum(settled, t_count - 1)], np.nan)
@@ -363,7 +337,7 @@ class _StepSearch:
 
         rise = first_time(first_hi) - first_time(first_lo)
         overshoot = 100.0 * np.maximum(peak - size, 0.0) / safe
-        nan = np.full(n, np.nan)
+        nan = np.full(k.size, np.nan)
         return StepMetrics(
             step_at,
             settled_at - step_at,
@@ -377,17 +351,21 @@ def file_chunks(path: str | Path, chunk_samples: int = 256) -> Chunks:
     """A function that yields a result file's samples as ``LogChunk``s, ``chunk_samples`` at a time.
 
     Reads through netCDF4 slice by slice, so a file of any size takes bounded memory;
-    called with a tuple of variable names, it reads only those (the others have no columns).
+    called with a tuple of variable names, it reads only those (the others have no
+    columns), and with ``start`` and ``stop``, only samples ``start`` to before ``stop``.
     """
     import netCDF4
 
-    def chunks(names: tuple[str, ...] = LOG_VARIABLES) -> Iterator[LogChunk]:
+    def chunks(
+        names: tuple[str, ...] = LOG_VARIABLES, start: int = 0, stop: int | None = None
+    ) -> Iterator[LogChunk]:
         with netCDF4.Dataset(path, "r") as nc:
             nc.set_auto_maskandscale(False)
             total = nc.dimensions["time"].size
+            end = total if stop is None else min(stop, total)
             n = nc.dimensions["drone"].size
-            for a in range(0, total, chunk_samples):
-                b = min(total, a + chunk_samples)
+            for a in range(max(start, 0), end, chunk_samples):
+                b = min(end, a + chunk_samples)
                 arrays = [
                     np.asarray(nc[name][a:b], dtype=float)
                     if name in names
@@ -402,7 +380,8 @@ def file_chunks(path: str | Path, chunk_samples: int = 256) -> Chunks:
 def summarize_file(
     path: str | Path, collision_distance: float | None = None, chunk_samples: int = 256
 ) -> Metrics:
-    """``summarize`` of a result file of any size, reading it in chunks (three passes).
+    """``summarize`` of a result file of any size, reading it in chunks, in one pass (and
+    the few samples ``RunningMetrics.finish`` needs again).
 
     Examples
     --------

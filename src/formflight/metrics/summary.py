@@ -140,28 +140,16 @@ def summarize(result: SimResult, collision_distance: float | None = None) -> Met
     rotor = energy.rotor_energy(t, result.rotor_thrusts, result.plant)
     efficiency = energy.energy_efficiency(pos, rotor)
     status = np.asarray(result.status)
-
-    columns = {
-        "settling_time_s": step.settling_time_s,
-        "rise_time_s": step.rise_time_s,
-        "overshoot_pct": step.overshoot_pct,
-        "rms_error_m": np.sqrt(np.mean(err**2, axis=0)),
-        "final_error_m": err[-1],
-        "distance_m": distance,
-        "mean_kinetic_energy_j": kinetic.mean(axis=0),
-        "max_kinetic_energy_j": kinetic.max(axis=0),
-        "rotor_energy_j": rotor,
-        "energy_efficiency_m_per_kj": efficiency,
-        "touchdown_speed_mps": np.asarray(result.touchdown_speed, dtype=float),
-    }
-    rows = {key: np.asarray(value, dtype=float).tolist() for key, value in columns.items()}
-    drones = tuple(
-        DroneMetrics(
-            id=drone_id,
-            status=STATUS_NAMES[int(status[i])],
-            **{key: rows[key][i] for key in rows},
-        )
-        for i, drone_id in enumerate(result.drone_ids)
+    drones = drone_metrics(
+        result,
+        step,
+        rms_error=np.sqrt(np.mean(err**2, axis=0)),
+        final_error=err[-1],
+        distance=distance,
+        mean_kinetic_energy=kinetic.mean(axis=0),
+        max_kinetic_energy=kinetic.max(axis=0),
+        rotor_energy=rotor,
+        energy_efficiency=efficiency,
     )
 
     settling, mean_settling = _swarm_settling(step)
@@ -193,6 +181,58 @@ def summarize(result: SimResult, collision_distance: float | None = None) -> Met
             landing = landing_metrics(result, np.array(pads))
     return Metrics(
         swarm=swarm, drones=drones, failure=failure, landing=landing, links=link_metrics(result)
+    )
+
+
+def drone_metrics(
+    result: SimResult,
+    step: StepMetrics,
+    *,
+    rms_error: np.ndarray,
+    final_error: np.ndarray,
+    distance: np.ndarray,
+    mean_kinetic_energy: np.ndarray,
+    max_kinetic_energy: np.ndarray,
+    rotor_energy: np.ndarray,
+    energy_efficiency: np.ndarray,
+) -> tuple[DroneMetrics, ...]:
+    """The per-drone table: ``DroneMetrics`` of each drone, in the order of ``result.drone_ids``.
+
+    Parameters
+    ----------
+    result : SimResult
+        The run: ids, status and touchdown speeds (its logs are not read).
+    step : StepMetrics
+        The step response, ``(N,)`` fields.
+    rms_error, final_error, distance : ndarray (N,)
+        Tracking errors [m] and path length [m].
+    mean_kinetic_energy, max_kinetic_energy, rotor_energy : ndarray (N,)
+        [J].
+    energy_efficiency : ndarray (N,)
+        [m/kJ].
+    """
+    columns = {
+        "settling_time_s": step.settling_time_s,
+        "rise_time_s": step.rise_time_s,
+        "overshoot_pct": step.overshoot_pct,
+        "rms_error_m": rms_error,
+        "final_error_m": final_error,
+        "distance_m": distance,
+        "mean_kinetic_energy_j": mean_kinetic_energy,
+        "max_kinetic_energy_j": max_kinetic_energy,
+        "rotor_energy_j": rotor_energy,
+        "energy_efficiency_m_per_kj": energy_efficiency,
+        "touchdown_speed_mps": result.touchdown_speed,
+    }
+    rows = {key: np.asarray(value, dtype=float).tolist() for key, value in columns.items()}
+    status = np.asarray(result.status)
+    return tuple(
+        DroneMetrics(
+            id=drone_id,
+            status=STATUS_NAMES[int(status[i])],
+            **{key: rows[key][i] for key in rows},
+        )
+        for i, drone_id in enumerate(result.drone_ids)
     )
 
 

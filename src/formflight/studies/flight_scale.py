@@ -6,12 +6,10 @@ neighbours, centred 60 m up), each flying its own waypoints as a show's
 drones do, a wave: every ``WAVE_PERIOD`` seconds each drone steps 1 m up or
 down, the drones of alternate slots in opposite phase. It flies for
 ``duration`` seconds, the waypoint planner at 20 Hz, its logs written to a
-result file as it flies
-(``simulation.stream.stream_run``) and its metrics accumulated on the way
-(``metrics.stream.RunningMetrics``; the step response and formation error in
-one more pass over the file). Reported per logging rate: wall time of the
-flight, drone-steps per second, wall time of the metrics, peak resident memory
-of the process and the file's size.
+result file as it flies (``simulation.stream.stream_run``) and all its metrics
+accumulated on the way (``metrics.stream.RunningMetrics``). Reported per
+logging rate: wall time of the flight, drone-steps per second, wall time of
+the metrics, peak resident memory of the process and the file's size.
 
 Each configuration flies in a fresh process (``python -m
 formflight.studies.flight_scale``), so the peaks of two configurations do not
@@ -106,32 +104,19 @@ def expected_file_bytes(n: int, duration: float, log_hz: float) -> int:
 
 def warm_up() -> None:
     """Load (or compile) the serial and parallel loops and the metrics' compiled code, untimed."""
-    from formflight.metrics import accumulate, cells
+    from formflight.metrics.stream import RunningMetrics
+    from formflight.result import LogChunk
     from formflight.simulation.run import run
     from formflight.studies.bench import grid_scenario
 
     run(grid_scenario(1, 0.25))
-    run(grid_scenario(400, 0.25))  # 20,000 drone-steps a call: the parallel loop
-    cells.scan_samples(np.eye(3)[None], 1.0)
-    accumulate.accumulate(*_tiny_chunk())
-
-
-def _tiny_chunk() -> tuple[np.ndarray, ...]:
-    from formflight.metrics import accumulate
-
-    sums, last = accumulate.new_sums(1)
-    states, setpoints, thrusts = np.zeros((1, 1, 12)), np.zeros((1, 1, 4)), np.zeros((1, 1, 4))
-    return (
-        states,
-        setpoints,
-        thrusts,
-        np.zeros(1),
-        last,
-        np.ones(1),
-        np.ones((1, 3)),
-        np.ones(1),
-        sums,
-    )
+    scenario = grid_scenario(400, 0.25)  # 20,000 drone-steps a call: the parallel loop
+    result = run(scenario)
+    # The streamed metrics on the arrays' kinds the stream gives them: every kernel loaded.
+    running = RunningMetrics(scenario)
+    logs = (result.states, result.setpoints, result.inputs, result.rotor_thrusts)
+    running.update(LogChunk(0, result.time, *logs))
+    running.finish(result, lambda *names, **samples: iter(()))
 
 
 def fly(n: int, duration: float, log_hz: float, folder: Path) -> ScaleFlight:
