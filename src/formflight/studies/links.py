@@ -171,7 +171,9 @@ def with_links(
         return scenario.replace(communication=None)
     comm = point.communication(scenario.communication)
     if heartbeat_timeout is not None:
-        comm = CommunicationSpec(**(comm.model_dump() | {"heartbeat_timeout": heartbeat_timeout}))
+        comm = CommunicationSpec.model_validate(
+            comm.model_dump() | {"heartbeat_timeout": heartbeat_timeout}
+        )
     return scenario.replace(communication=comm)
 
 
