@@ -195,7 +195,7 @@ class ProxyRadio:
                       self.time, lambda name: self._fields[name][pos].copy(),
                       frozenset(self._fields))  # fmt: skip
         if acted:
-            self._ages.append(heard.age)
+            self._acted(rows, heard)
         return heard
 
     def _receive_pairs(self, rows: np.ndarray, acted: bool) -> Heard:
@@ -213,8 +213,13 @@ class ProxyRadio:
         heard = Heard(sender[rows], got[:, 2], self.time, lambda name: fields[name].copy(),
                       frozenset(fields))  # fmt: skip
         if acted:
-            self._ages.append(heard.age)
+            self._acted(rows, heard)
         return heard
+
+    def _acted(self, rows: np.ndarray, heard: Heard) -> None:
+        """Keep the (receiver, age) of the packets acted on, in the order read."""
+        receiver = self._listening[0][rows] if rows.size else np.zeros(0, dtype=np.int64)
+        self._ages.append(np.column_stack([receiver.astype(float), heard.age]))
 
     def publish(self, drones: np.ndarray, **fields: Any) -> None:
         """Keep what ``drones`` publish (the hierarchy's per-level fields)."""
@@ -238,13 +243,13 @@ class ProxyRadio:
         """``(N,)`` bool: whose radio still receives at ``time`` (``Radio.can_receive``)."""
         return time < self._receive_fails - 1e-9
 
-    def take(self, receivers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def take(self) -> tuple[np.ndarray, np.ndarray]:
         """This phase's publications, and the (receiver, age) of the packets acted on."""
         pub = (np.concatenate(self._published) if self._published
                else np.zeros((0, PUBLISHED_COLUMNS)))  # fmt: skip
-        ages = np.concatenate(self._ages) if self._ages else np.zeros(0)
+        ages = np.concatenate(self._ages) if self._ages else np.zeros((0, 2))
         self._published, self._ages = [], []
-        return pub, np.column_stack([receivers[: ages.size].astype(float), ages])
+        return pub, ages
 
 
 # What a host needs next, said in every answer (``control`` array).
@@ -391,7 +396,7 @@ class AgentGroup:
                 self._phase = self._tick.send(sent) if count else next(self._tick)
             except StopIteration:
                 self._phase = None
-            pub, age = self.radio.take(self._receivers())
+            pub, age = self.radio.take()
             pubs.append(pub)
             ages.append(np.column_stack([age, np.full(age.shape[0], float(count))]))
             phase = self._phase
@@ -440,8 +445,7 @@ class AgentGroup:
             self._phase = self._tick.send(sent) if msg.phase else next(self._tick)
         except StopIteration:
             self._phase = None
-        receivers = self._receivers()
-        pub, ages = self.radio.take(receivers)
+        pub, ages = self.radio.take()
         if self._phase is None:
             self._expect, extra = FINAL, self.planner.current[self.drones].copy()
         elif self._phase.name == "watch":
@@ -458,11 +462,3 @@ class AgentGroup:
         control = np.array([[self._expect, h.links_version, flag]], dtype=float)
         return Message(DONE, self.host, msg.tick, msg.phase, msg.time,
                        (pub, ages, control, links, extra))  # fmt: skip
-
-    def _receivers(self) -> np.ndarray:
-        """The receivers of the packets acted on this phase, in the order they were read."""
-        phase = self._phase
-        if phase is None or phase.name != "level" or phase.level <= 0:
-            return np.zeros(0, dtype=np.int64)
-        members = self.hierarchy.levels[phase.level]
-        return members[self.owned[members]]

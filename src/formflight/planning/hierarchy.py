@@ -449,9 +449,10 @@ class HierarchyPlanner:
         ------
         Phase
             ``("listen", -1)`` once listening on links that changed, ``("report", k)``
-            and ``("level", k)`` after level ``k`` has published, ``("guard", -1)`` with
-            the moves ready for the separation guard, ``("round", -1)`` after each of
-            its rounds when links are not perfect.
+            and ``("level", k)`` after level ``k`` has published (with perfect links
+            not after the last level, whose packets no one reads within the tick),
+            ``("guard", -1)`` with the moves ready for the separation guard,
+            ``("round", -1)`` after each of its rounds when links are not perfect.
         """
         radio = inbox.radio
         mine = _all if owned is None else (lambda rows: rows[owned[rows]])
@@ -481,11 +482,15 @@ class HierarchyPlanner:
         if (owned is None and len(groups) > 2
                 and not radio.holds_this_tick(self._down[self._followers])):  # fmt: skip
             groups = [groups[0], (self._follower_level, self._followers)]
+        # With perfect links no one reads the last level's packets within the tick (the
+        # guard takes the moves, not packets): hosts elsewhere go on to it with no exchange.
+        last = len(groups) - 1 if radio.perfect else len(groups)
         for i, (k, everyone) in enumerate(groups):
             members = mine(everyone)
             phase = Phase("level", k if isinstance(k, int) else -1)
             if members.size == 0:
-                yield phase
+                if i < last:
+                    yield phase
                 continue
             if i == 0:
                 target = leader_row[[self._mission], :3]
@@ -512,7 +517,8 @@ class HierarchyPlanner:
                 anchor=self._anchor[members], transit=self._transit[members],
                 status=self.status[members], level=level,
             )  # fmt: skip
-            yield phase
+            if i < last:
+                yield phase
         self._fly_detached(new, prev, t, radio)
         for j, rows in zip(np.flatnonzero(~tree.active), self._obstacle_rows, strict=True):
             if owned is not None:  # what this host's drones hold of it (all alike, perfect)
