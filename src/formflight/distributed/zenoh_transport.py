@@ -31,11 +31,12 @@ import subprocess
 import sys
 import time
 import uuid
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
+from formflight._forkserver import start_forkserver
 from formflight.distributed.agent import bytes_events
 from formflight.distributed.wire import (
     ANSWER,
@@ -121,22 +122,36 @@ class ZenohTransport:
     listen : str
         The endpoint the coordinator listens on; default any free loopback port.
     spawn : bool
-        Start the hosts here (else they are started by hand with ``host_command``).
+        Start the hosts here; else they are started elsewhere (another machine, a
+        vehicle) with the commands ``announce`` is given.
+    announce : callable, optional
+        With ``spawn=False``: called once the coordinator listens, before it waits for
+        the hosts, with each host's command (``host_command``, ``python`` for the
+        interpreter).
     env : dict, optional
         Extra environment of the host processes (tests).
     stop_on_loss : bool
         A lost host ends the run (``AgentLost``) instead of its drones flying their
         failsafe while the others go on.
+    realtime : bool
+        The hosts tick on their own timers (``distributed.realtime``).
+    fork : bool
+        Fork the hosts from a warm fork server (``HOST_PRELOAD`` imported once),
+        each in its own session and named ``host_name(run_id)``; else start each
+        as ``host_command``, a fresh interpreter.
     """
 
     def __init__(self, scenario_text: str, drone_ids: Sequence[str],
                  hosts: Sequence[Sequence[int]], listen: str = "tcp/127.0.0.1:0",
                  spawn: bool = True, env: dict[str, str] | None = None,
-                 stop_on_loss: bool = False, realtime: bool = False) -> None:  # fmt: skip
+                 stop_on_loss: bool = False, realtime: bool = False,
+                 fork: bool = True,
+                 announce: Callable[[list[list[str]]], None] | None = None) -> None:  # fmt: skip
         import zenoh
 
         self.stop_on_loss = stop_on_loss
         self.realtime = realtime
+        self.fork = fork
         self._lost: set[int] = set()
         for d in drone_ids:
             check_chunk("drone id", d)
@@ -146,7 +161,7 @@ class ZenohTransport:
         self._prefix = f"formflight/{self.run_id}"
         self._answers: queue.Queue[bytes] = queue.Queue()
         self._gone: queue.Queue[tuple[str, float]] = queue.Queue()
-        self._procs: list[subprocess.Popen[bytes]] = []
+        self._procs: list[subprocess.Popen[bytes] | ForkedHost] = []
         self.lost_at: dict[str, float] = {}
         self.sends = 0
         self.resends = 0
@@ -169,6 +184,8 @@ class ZenohTransport:
                           for h in range(len(self.hosts))]  # fmt: skip
             if spawn:
                 self._start(env)
+            elif announce is not None:
+                announce([["python", *self.host_command(h)[1:]] for h in range(len(self.hosts))])
             self._wait_for_hosts()
         except BaseException:
             self.close()
@@ -184,6 +201,18 @@ class ZenohTransport:
                 *(["--realtime"] if self.realtime else [])]  # fmt: skip
 
     def _start(self, env: dict[str, str] | None) -> None:
+        # Forked from a warm fork server (the imports done once), else started afresh.
+        if self.fork and start_forkserver(HOST_PRELOAD):
+            import multiprocessing as mp
+
+            ctx = mp.get_context("forkserver")
+            for h in range(len(self.hosts)):
+                argv = self.host_command(h)[3:]
+                p = ctx.Process(target=_forked_host, args=(argv, dict(env or {}), self.run_id),
+                                daemon=False)  # fmt: skip
+                p.start()
+                self._procs.append(ForkedHost(p))
+            return
         full = {**os.environ, **(env or {})}
         for h in range(len(self.hosts)):
             # Its own process group: ended as a whole (close), never by the terminal's Ctrl-C.
@@ -367,7 +396,61 @@ class ZenohTransport:
         self.close()
 
 
-def end_processes(procs: Sequence[subprocess.Popen[bytes]], grace_s: float) -> None:
+# What the fork server imports once for the hosts forked from it.
+HOST_PRELOAD = ["zenoh", "formflight.distributed.host", "formflight.distributed.coordinator",
+                "formflight.distributed.realtime"]  # fmt: skip
+
+
+def host_name(run_id: str) -> str:
+    """A forked host's process name (``/proc/PID/comm``, 15 characters at most)."""
+    return f"ffh{run_id}"[:15]
+
+
+def _forked_host(argv: list[str], env: dict[str, str], run_id: str) -> None:
+    """A host forked from the fork server: its own session (process group), named for
+    its run, then ``host.main``."""
+    import ctypes
+
+    os.setsid()
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    os.environ.update(env)
+    try:  # PR_SET_NAME: ps and top show the run's hosts by name
+        ctypes.CDLL(None).prctl(15, host_name(run_id).encode(), 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
+    from formflight.distributed.host import main
+
+    sys.exit(main(argv))
+
+
+class ForkedHost:
+    """A forked host process with the parts of ``subprocess.Popen`` that ending it uses."""
+
+    def __init__(self, process: Any) -> None:
+        self._p = process
+        self.pid: int = process.pid
+
+    @property
+    def returncode(self) -> int | None:
+        """Its exit status (minus the signal that ended it), None while it runs."""
+        code: int | None = self._p.exitcode
+        return code
+
+    def poll(self) -> int | None:
+        """Its exit status if it has ended."""
+        return self.returncode
+
+    def wait(self, timeout: float | None = None) -> int:
+        """Wait for it to end; ``subprocess.TimeoutExpired`` if it does not in time."""
+        self._p.join(timeout)
+        if self._p.exitcode is None:
+            raise subprocess.TimeoutExpired(f"agent host {self.pid}", timeout or 0.0)
+        code: int = self._p.exitcode
+        return code
+
+
+def end_processes(procs: Sequence[subprocess.Popen[bytes] | ForkedHost], grace_s: float) -> None:
     """Wait up to ``grace_s`` for ``procs``, then SIGTERM their groups, then SIGKILL."""
     deadline = time.monotonic() + grace_s
     for p in procs:

@@ -20,12 +20,12 @@ import contextlib
 import logging
 import math
 import os
-import signal
 import uuid
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import CancelledError
 from typing import Any, TypeVar
 
+from formflight._forkserver import start_forkserver
 from formflight.errors import FormflightError
 
 T = TypeVar("T")
@@ -67,12 +67,12 @@ def dask_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
     import dask
 
     n = workers or os.cpu_count() or 1
-    # Workers fork from one server process (see _start_forkserver), not spawned afresh.
+    # Workers fork from one server process (see start_forkserver), not spawned afresh.
     with (
         dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}),
         contextlib.ExitStack() as stack,
     ):
-        _start_forkserver()
+        start_forkserver(FORKSERVER_PRELOAD)
         cluster = stack.enter_context(LocalCluster(
             n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
             scheduler_port=0, dashboard_address=None, silence_logs=logging.CRITICAL,
@@ -86,30 +86,6 @@ def dask_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
 
 # What the fork server imports once, so that each worker forked from it starts warm.
 FORKSERVER_PRELOAD = ["distributed", "formflight.simulation.run", "formflight.metrics"]
-
-
-def _start_forkserver() -> None:
-    """Start multiprocessing's fork server, the parent of the local cluster's workers.
-
-    Ctrl-C reaches the whole process group, workers included. The server starts
-    with SIGINT ignored, and every process it forks starts so too, so the workers
-    never see it: the command ends them itself, closing the cluster (its nannies
-    end the workers with SIGTERM), and an interrupted study prints one line, not a
-    traceback from every worker. SIGINT is ignored here only for the instant of
-    the server's start. The server imports ``FORKSERVER_PRELOAD`` once, so a
-    worker starts by a fork, not by importing numpy, numba and the simulator.
-    """
-    import multiprocessing as mp
-    from multiprocessing import forkserver
-
-    if "forkserver" not in mp.get_all_start_methods():
-        return
-    mp.get_context("forkserver").set_forkserver_preload(FORKSERVER_PRELOAD)
-    before = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        forkserver.ensure_running()
-    finally:
-        signal.signal(signal.SIGINT, before)
 
 
 def _reachable(address: str) -> None:
