@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import shlex
 import signal
 import subprocess
 import sys
@@ -22,7 +23,8 @@ import pytest
 
 import formflight
 from formflight.distributed.coordinator import LockstepPlanner, split_drones
-from formflight.distributed.zenoh_transport import AgentLost, ZenohTransport
+from formflight.distributed.zenoh_transport import AgentLost, ZenohTransport, end_processes
+from formflight.io.results import save
 from tests.cli.test_cli import ff
 from tests.distributed.conftest import hosts_of
 from tests.distributed.test_lockstep import same_run
@@ -182,3 +184,83 @@ def test_what_the_agents_cannot_run_is_one_line_and_exit_2() -> None:
     res = ff("run-distributed", "step-response")
     assert res.returncode == 2
     assert res.stderr.count("\n") == 1 and "run-distributed:" in res.stderr
+
+
+STUBBORN = textwrap.dedent(
+    """
+    import signal, subprocess, sys, time
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    print(child.pid, flush=True)
+    time.sleep(60)
+    """
+)
+
+
+def test_a_process_that_ignores_sigterm_is_killed_after_the_grace_with_its_group() -> None:
+    proc = subprocess.Popen([sys.executable, "-c", STUBBORN], stdout=subprocess.PIPE,
+                            text=True, start_new_session=True)  # fmt: skip
+    try:
+        child = int(proc.stdout.readline())  # type: ignore[union-attr]
+        start = time.monotonic()
+        end_processes([proc], 0.3)
+        took = time.monotonic() - start
+        assert proc.returncode == -signal.SIGKILL  # SIGTERM ignored: SIGKILL ended it
+        assert 0.6 <= took < 5.0  # the grace to end, then the grace after SIGTERM
+        deadline = time.monotonic() + 5.0
+        while Path(f"/proc/{child}").exists() and time.monotonic() < deadline:
+            time.sleep(0.05)  # the group's SIGKILL reached it; init reaps it
+        stat = Path(f"/proc/{child}/stat")
+        assert not stat.exists() or stat.read_text().rsplit(")", 1)[1].split()[0] == "Z"
+    finally:
+        end_group(proc)
+
+
+def test_closing_ends_a_hung_host_by_sigkill_and_a_live_one_by_its_stop_message(
+    scenario: formflight.Scenario, runs: list[str]
+) -> None:
+    hosts = split_drones(scenario.n_drones, 5)
+    transport = ZenohTransport(scenario.to_toml(), [d.id for d in scenario.drones], hosts)
+    runs.append(transport.run_id)
+    live, hung = transport._procs
+    os.kill(hung.pid, signal.SIGSTOP)  # SIGTERM stays pending: only SIGKILL ends it
+    transport.close()
+    assert live.returncode == 0  # left on STOP
+    assert hung.returncode == -signal.SIGKILL
+
+
+def test_hosts_started_elsewhere_from_the_printed_commands_fly_the_in_process_run(
+    tmp_path: Path, in_process: formflight.SimResult
+) -> None:
+    # What a second machine does, on loopback: the coordinator starts no host and
+    # prints their commands; they are started by hand, as another program would.
+    cmd = [sys.executable, "-m", "formflight", "run-distributed", "hierarchical-formation",
+           "--agents-per-process", "5", "--hosts-elsewhere", "--out", str(tmp_path),
+           "--json"]  # fmt: skip
+    coordinator = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                   text=True, start_new_session=True)  # fmt: skip
+    started: list[subprocess.Popen[str]] = []
+    try:
+        err = coordinator.stderr
+        assert err is not None
+        assert err.readline() == "waiting for 2 agent processes; start each:\n"
+        commands = [shlex.split(err.readline()) for _ in range(2)]
+        run_id = commands[0][commands[0].index("--run") + 1]
+        assert [c[:5] for c in commands] == [
+            ["python", "-m", "formflight.distributed.host", "--connect", commands[0][4]]
+        ] * 2
+        assert commands[0][4].startswith("tcp/127.0.0.1:")
+        assert not hosts_of(run_id)  # the coordinator started none
+        for c in commands:
+            started.append(subprocess.Popen([sys.executable, *c[1:]], text=True,
+                                            start_new_session=True))  # fmt: skip
+        stdout, _ = coordinator.communicate(timeout=120)
+        assert coordinator.returncode == 0
+        assert json.loads(stdout)["agents"]["hosts_lost"] == []
+        here = save(in_process, tmp_path / "here.nc")
+        same_run(formflight.load(tmp_path / "result.nc"), formflight.load(here))
+        for p in started:  # told to stop by the coordinator at the end of the run
+            assert p.wait(10) == 0
+    finally:
+        for p in [coordinator, *started]:
+            end_group(p)

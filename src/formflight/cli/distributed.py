@@ -27,6 +27,13 @@ def run_distributed_command(
     listen: Annotated[
         str, typer.Option(help="The zenoh endpoint the coordinator listens on.")
     ] = "tcp/127.0.0.1:0",
+    hosts_elsewhere: Annotated[
+        bool,
+        typer.Option(
+            help="Start no agent process: print each one's command (to stderr) and wait "
+            "for them, started by hand on this or other machines."
+        ),
+    ] = False,
     realtime: Annotated[
         bool,
         typer.Option(
@@ -66,7 +73,8 @@ def run_distributed_command(
     timings: dict[str, Any] | None = None
     start = time.perf_counter()
     with ZenohTransport(sc.to_toml(), [d.id for d in sc.drones], hosts, listen,
-                        realtime=realtime) as transport:  # fmt: skip
+                        spawn=not hosts_elsewhere, realtime=realtime,
+                        announce=_print_host_commands) as transport:  # fmt: skip
         started = time.perf_counter()
         if realtime:
             paced = RealtimePlanner(sc, hosts, transport, deadline)
@@ -125,12 +133,30 @@ def run_distributed_command(
         out.print(f"wrote {out_dir / 'result.nc'} and {out_dir / 'metrics.json'}", markup=False)
 
 
+def _print_host_commands(commands: list[list[str]]) -> None:
+    """``--hosts-elsewhere``: one line per agent process, to run where it will run."""
+    import shlex
+
+    sys.stderr.write(f"waiting for {len(commands)} agent processes; start each:\n")
+    for c in commands:
+        sys.stderr.write(shlex.join(c) + "\n")
+    sys.stderr.flush()
+
+
 def bench_agents_command(
     repeats: Annotated[int, typer.Option(help="Runs of each measurement.", min=1)] = 3,
+    realtime: Annotated[
+        str | None,
+        typer.Option(
+            help="Instead: real time, one drone per process, at each of these "
+            "process counts (comma-separated, e.g. 10,30), 10 s each."
+        ),
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Agents over zenoh, timed: lockstep runs (10 drones as 10 processes, 100 drones as
-    4) and how fast a killed or hung agent host is noticed; medians of REPEATS."""
+    4) and how fast a killed or hung agent host is noticed; or real-time runs with their
+    message latency and deadlines (--realtime); medians of REPEATS."""
     import os
     import signal
     import statistics
@@ -138,6 +164,12 @@ def bench_agents_command(
     from formflight.io.scenario import load_scenario
     from formflight.studies.agents_bench import detection_times, lockstep_times
     from formflight.studies.bench import formation_scenario
+
+    if realtime is not None:
+        from formflight.cli.bench_scale import number_list
+
+        _bench_realtime(number_list("--realtime", realtime), repeats, as_json)
+        return
 
     ten = load_scenario("hierarchical-formation")
     runs = [
@@ -175,5 +207,54 @@ def bench_agents_command(
         out.print(
             f"a {kind} agent host noticed after {statistics.median(values) * 1e3:.1f} ms "
             f"(median of {repeats})",
+            markup=False,
+        )
+
+
+def _bench_realtime(counts: list[int], repeats: int, as_json: bool) -> None:
+    """``bench-agents --realtime``: a generated formation of N drones as N processes."""
+    import os
+    import statistics
+
+    from formflight.studies.agents_bench import realtime_runs
+    from formflight.studies.bench import formation_scenario
+
+    rows: list[dict[str, Any]] = []
+    for n in counts:
+        runs = realtime_runs(formation_scenario(n, 10.0, False), 1, repeats)
+
+        def median(path: tuple[str, ...], runs: list[dict[str, Any]] = runs) -> float:
+            values = []
+            for r in runs:
+                v: Any = r
+                for key in path:
+                    v = v[key]
+                values.append(sum(v) if isinstance(v, list) else v)
+            return float(statistics.median(values))
+
+        rows.append({
+            "processes": n,
+            "latency_p50_ms": median(("latency_ms", "p50")),
+            "latency_p99_ms": median(("latency_ms", "p99")),
+            "deadline_misses": median(("deadline_misses",)),
+            "late_states": median(("late_states",)),
+            "missed_states": median(("missed_states",)),
+            "compute_p99_ms": median(("compute_ms", "p99")),
+            "coordinator_lag_p99_ms": median(("coordinator_lag_ms", "p99")),
+            "equal_to_oracle": [r["equal_to_oracle"] for r in runs],
+            "runs": runs,
+        })  # fmt: skip
+    payload = {"cores": os.cpu_count(), "load_average": list(os.getloadavg()), "realtime": rows}
+    if as_json:
+        sys.stdout.write(json.dumps(payload) + "\n")
+        return
+    for r in rows:
+        out.print(
+            f"real time, {r['processes']} processes, 10 s: latency p50 "
+            f"{r['latency_p50_ms']:.2f} ms, p99 {r['latency_p99_ms']:.2f} ms; deadlines missed "
+            f"{r['deadline_misses']:g}, states late {r['late_states']:g}, missed "
+            f"{r['missed_states']:g}; tick compute p99 {r['compute_p99_ms']:.2f} ms; equal to "
+            f"the in-process run: {sum(r['equal_to_oracle'])} of {len(r['equal_to_oracle'])}; "
+            f"medians of {repeats}",
             markup=False,
         )

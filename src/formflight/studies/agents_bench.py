@@ -3,7 +3,8 @@
 ``lockstep_times`` flies a scenario with its drones' logic in agent processes
 (``distributed``) and times the hosts' start and the flight; ``detection_times``
 starts hosts, kills (``SIGKILL``) or hangs (``SIGSTOP``) one and times until the
-coordinator is told. ``formflight bench-agents`` runs both, medians of repeats.
+coordinator is told; ``realtime_runs`` flies in real time and keeps each run's
+timings. ``formflight bench-agents`` runs them, medians of repeats.
 """
 
 from __future__ import annotations
@@ -13,8 +14,12 @@ import signal
 import statistics
 import time
 from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
 
 from formflight.distributed.coordinator import LockstepPlanner, split_drones
+from formflight.distributed.realtime import RealtimePlanner, realtime_scenario
 from formflight.distributed.zenoh_transport import ZenohTransport
 from formflight.io.scenario import Scenario
 from formflight.simulation.run import run
@@ -76,4 +81,26 @@ def detection_times(scenario: Scenario, sig: signal.Signals, repeats: int) -> li
             finally:
                 if sig == signal.SIGSTOP:
                     os.kill(victim, signal.SIGCONT)
+    return out
+
+
+def realtime_runs(scenario: Scenario, per_host: int, repeats: int) -> list[dict[str, Any]]:
+    """``scenario`` in real time (``distributed.realtime``), ``repeats`` times: each run's
+    timings (``RealtimeStats.summary``) and how far it flew from the in-process run of
+    the same information (``realtime_scenario``): whether equal, the largest setpoint
+    difference [m]."""
+    flown_as = realtime_scenario(scenario)
+    oracle = run(flown_as)
+    hosts = split_drones(scenario.n_drones, per_host)
+    out = []
+    for _ in range(repeats):
+        with ZenohTransport(flown_as.to_toml(), [d.id for d in flown_as.drones], hosts,
+                            realtime=True) as tr:  # fmt: skip
+            planner = RealtimePlanner(flown_as, hosts, tr)
+            flown = run(flown_as, planner=planner)
+            summary = planner.finish().summary()
+        gap = float(np.abs(flown.setpoints - oracle.setpoints).max())
+        summary["equal_to_oracle"] = bool(np.array_equal(flown.states, oracle.states))
+        summary["largest_setpoint_gap_m"] = gap
+        out.append(summary)
     return out
