@@ -183,16 +183,19 @@ def _fall(x, i, contact, p, deck, ground_z, t, n_sub, h, wind, wind_mask, force,
 
 
 @nb.njit(cache=True, fastmath=FASTMATH, inline="always")
-def _fly_drone(rhs, i, a, use_noise):
-    """Advance drone i of plant ``rhs`` through one chunk; ``a`` is ``advance``'s ``args``."""
-    (state, memory, saturated, status, airborne, contact, k0, n_steps, log_final, substeps,
-     dt_physics, plant_params, mixer_kind, alloc, ctrl_kind, gains, dt_control, setpoint,
-     fail_time, wind, wind_mask, noise_std, noise_key, ground_z, deck, touchdown_limit,
-     max_landing_tilt, max_tilt, crash_on_divergence, log_every, log_offset, log_state,
-     log_setpoint, log_input, log_rotor) = a  # fmt: skip
+def _fly_drones(rhs, lo, hi, a, use_noise):
+    """Advance drones ``lo`` to ``hi - 1`` of plant ``rhs`` through one chunk.
+
+    ``a`` is ``advance``'s ``args``. The work arrays are allocated here once
+    for the block, not once per drone. The serial loop and each iteration of
+    the parallel one run this same compiled code, so a drone flies the same
+    bits alone or in a swarm, in the serial loop or the parallel one
+    (tests/simulation/test_kernel_drones.py). With one call per drone from
+    each loop, the serial and the parallel loop differed in the last bits.
+    """
     # Separate small arrays, not views of one buffer: the compiler then knows
     # they do not alias and keeps the RK4 stages in registers.
-    x = state[i].copy()
+    x = np.empty(L.N_STATE)
     xn = np.empty(L.N_STATE)
     meas = np.empty(L.N_STATE)
     k1 = np.empty(L.N_STATE)
@@ -202,15 +205,35 @@ def _fly_drone(rhs, i, a, use_noise):
     tmp = np.empty(L.N_STATE)
     force = np.empty(3)
     cmd = np.empty(L.N_INPUT)
-    wrench = np.zeros(L.N_INPUT)
-    rotors = np.zeros(L.N_ROTOR)
-    health = np.ones(L.N_ROTOR)
+    wrench = np.empty(L.N_INPUT)
+    rotors = np.empty(L.N_ROTOR)
+    health = np.empty(L.N_ROTOR)
     mixer = np.empty((L.N_ROTOR, L.N_ROTOR))
     trig0 = np.empty(N_TRIG)
     trig = np.empty(N_TRIG)
-    centre = np.zeros(6)
+    centre = np.empty(6)
     rot = np.empty((3, 3))
     vw = np.empty(3)
+    for i in range(lo, hi):
+        _fly_drone(rhs, i, a, use_noise, x, xn, meas, k1, k2, k3, k4, tmp, force, cmd, wrench,
+                   rotors, health, mixer, trig0, trig, centre, rot, vw)  # fmt: skip
+
+
+@nb.njit(cache=True, fastmath=FASTMATH, inline="always")
+def _fly_drone(rhs, i, a, use_noise, x, xn, meas, k1, k2, k3, k4, tmp, force, cmd, wrench,
+               rotors, health, mixer, trig0, trig, centre, rot, vw):  # fmt: skip
+    """Advance drone i through one chunk in the block's work arrays (``_fly_drones``)."""
+    (state, memory, saturated, status, airborne, contact, k0, n_steps, log_final, substeps,
+     dt_physics, plant_params, mixer_kind, alloc, ctrl_kind, gains, dt_control, setpoint,
+     fail_time, wind, wind_mask, noise_std, noise_key, ground_z, deck, touchdown_limit,
+     max_landing_tilt, max_tilt, crash_on_divergence, log_every, log_offset, log_state,
+     log_setpoint, log_input, log_rotor) = a  # fmt: skip
+    # Each drone starts as it would in arrays of its own: only the state is carried.
+    x[:] = state[i]
+    wrench[:] = 0.0
+    rotors[:] = 0.0
+    health[:] = 1.0
+    centre[:] = 0.0
     p = plant_params[i]
     fill_mixer(p[L.P_ARM], p[L.P_KMT], mixer_kind, mixer)
     mem = memory[i]
@@ -345,46 +368,50 @@ def _any_noise(noise_std):
     return False
 
 
-# The plant is fixed at compile time: ``_fly_drone`` is inlined into one
+# The plant is fixed at compile time: ``_fly_drones`` is inlined into one
 # wrapper per plant (a run-time plant switch inside the RK4 stages costs about
-# 3x), and the wrappers are ordinary calls from the parallel loops, once per
-# drone and chunk.
+# 3x), and the wrappers are ordinary calls from the loops, once per block of
+# drones and chunk.
 @nb.njit(cache=True, fastmath=FASTMATH)
-def _fly_nonlinear(i, a, use_noise):
-    _fly_drone(nonlinear_trig_row, i, a, use_noise)
+def _fly_nonlinear(lo, hi, a, use_noise):
+    _fly_drones(nonlinear_trig_row, lo, hi, a, use_noise)
 
 
 @nb.njit(cache=True, fastmath=FASTMATH)
-def _fly_linear(i, a, use_noise):
-    _fly_drone(linear_trig_row, i, a, use_noise)
+def _fly_linear(lo, hi, a, use_noise):
+    _fly_drones(linear_trig_row, lo, hi, a, use_noise)
+
+
+# Drones per block, one iteration of the parallel loop: small next to the
+# drones per thread (10,000 drones on 2 threads are 157 blocks each), large
+# enough that the block's allocations cost nothing.
+BLOCK = 32
 
 
 @nb.njit(parallel=True, cache=True, fastmath=FASTMATH)
 def _parallel_nonlinear(a):
     use_noise = _any_noise(a[A_NOISE_STD])
-    for i in nb.prange(a[A_STATE].shape[0]):
-        _fly_nonlinear(i, a, use_noise)
+    n = a[A_STATE].shape[0]
+    for b in nb.prange((n + BLOCK - 1) // BLOCK):
+        _fly_nonlinear(b * BLOCK, min(n, (b + 1) * BLOCK), a, use_noise)
 
 
 @nb.njit(parallel=True, cache=True, fastmath=FASTMATH)
 def _parallel_linear(a):
     use_noise = _any_noise(a[A_NOISE_STD])
-    for i in nb.prange(a[A_STATE].shape[0]):
-        _fly_linear(i, a, use_noise)
+    n = a[A_STATE].shape[0]
+    for b in nb.prange((n + BLOCK - 1) // BLOCK):
+        _fly_linear(b * BLOCK, min(n, (b + 1) * BLOCK), a, use_noise)
 
 
 @nb.njit(cache=True, fastmath=FASTMATH)
 def _serial_nonlinear(a):
-    use_noise = _any_noise(a[A_NOISE_STD])
-    for i in range(a[A_STATE].shape[0]):
-        _fly_nonlinear(i, a, use_noise)
+    _fly_nonlinear(0, a[A_STATE].shape[0], a, _any_noise(a[A_NOISE_STD]))
 
 
 @nb.njit(cache=True, fastmath=FASTMATH)
 def _serial_linear(a):
-    use_noise = _any_noise(a[A_NOISE_STD])
-    for i in range(a[A_STATE].shape[0]):
-        _fly_linear(i, a, use_noise)
+    _fly_linear(0, a[A_STATE].shape[0], a, _any_noise(a[A_NOISE_STD]))
 
 
 # The loops by (plant, parallel); ``law_kernel`` compiles copies of them for a registered law.

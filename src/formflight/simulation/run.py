@@ -272,7 +272,8 @@ def run(
             links = planner.links
             links.check(n)
         radio.listen(links.receiver, links.sender, links)
-        inbox = Inbox(t, state.copy(), _messages(radio), radio)
+        messages = NO_MESSAGES if links.receiver.size == 0 else _messages(radio)
+        inbox = Inbox(t, state.copy(), messages, radio)
         setpoint = _checked_setpoints(planner.setpoints(inbox), n)
         flying = setpoint.copy()  # the planner may reuse its array
         last = k0 + per_tick >= total
@@ -393,7 +394,9 @@ def _events(
     for w in scenario.winds:
         drone = w.drones[0] if len(w.drones) == 1 else -1
         events.append(Event(w.start, "wind", drone, f"{w.shape} {list(w.force)} N until {w.end} s"))
-    for i in range(scenario.n_drones):
+    # Only the drones with a contact or a motor cut, in drone order (the sort below is stable).
+    ended = ~np.isnan(contact[:, K.C_CUT_TIME]) | ~np.isnan(contact[:, K.C_TIME])
+    for i in np.flatnonzero(ended).tolist():
         cut = contact[i, K.C_CUT_TIME]
         if not np.isnan(cut):
             detail = "runaway attitude: the failsafe cut the motors"
