@@ -1,4 +1,4 @@
-"""The compiled loop carries nothing from one drone to the next, and its threads fly the serial bits.
+"""The compiled loop carries nothing from drone to drone, and its threads fly the serial bits.
 
 A drone after one whose rotors failed, that fell or that crashed, or that took
 off from the ground, must fly exactly as it flies alone; and the parallel loop
