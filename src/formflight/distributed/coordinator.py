@@ -183,7 +183,7 @@ class LockstepPlanner:
         notice = self._gone.notice()
         lost_packets(radio, self._gone.drones(), self._last)
         out = self._last.copy()
-        packets = [packets_on(radio, rows) for rows in self._rows]
+        packets = packets_by_host(radio, self._rows)
         arrays: list[Arrays | None] = [
             (inbox.own_state[h], p, notice) for h, p in zip(self._hosts, packets, strict=True)
         ]
@@ -201,11 +201,10 @@ class LockstepPlanner:
             if len(need) != 1:
                 raise FormflightError(f"agents: the hosts disagree on the next phase ({need})")
             self._follow_links(radio, answers)
-            acted = []
-            for a in answers:
-                publish_table(radio, a.arrays[0])
-                acted.append(a.arrays[1])
-            ages = np.concatenate(acted)
+            # One table for all hosts: they own disjoint drones, so one publish per field
+            # mask writes what one per host and mask would.
+            publish_table(radio, np.concatenate([a.arrays[0] for a in answers]))
+            ages = np.concatenate([a.arrays[1] for a in answers])
             if ages.shape[0]:  # a level's packets acted on: their ages, in level order
                 radio.stats.ages.append(ages[np.argsort(ages[:, 0], kind="stable"), 1])
             (kind,) = need
@@ -227,7 +226,7 @@ class LockstepPlanner:
                     anyone = any(a.arrays[2][0, 2] > 0 for a in answers)
                     arrays = [(moves, np.array([[float(anyone)]]))] * len(self._hosts)
             else:
-                arrays = [(packets_on(radio, rows),) for rows in self._rows]
+                arrays = [(p,) for p in packets_by_host(radio, self._rows)]
         else:
             raise FormflightError(f"agents: a tick took more than {MAX_PHASES} phases")
         gone = self._gone.drones()
@@ -313,6 +312,13 @@ def packets_on(radio: Radio, rows: np.ndarray) -> np.ndarray:
     values = {name: getattr(heard, name) for name, _ in PACKET_FIELDS}
     head = np.column_stack([rows.astype(float), heard.sender.astype(float), heard.sent_at])
     return np.column_stack([head, columns(values, PACKET_FIELDS)])
+
+
+def packets_by_host(radio: Radio, rows: Sequence[np.ndarray]) -> list[np.ndarray]:
+    """``packets_on`` for each host's link ``rows``, read in one pass over all of them (a
+    read per host and phase was 40 % of a lockstep tick's work in the coordinator)."""
+    table = packets_on(radio, np.concatenate(rows) if rows else np.zeros(0, dtype=np.int64))
+    return np.split(table, np.cumsum([r.size for r in rows])[:-1])
 
 
 def publish_table(radio: Radio, table: np.ndarray) -> None:

@@ -46,7 +46,7 @@ from formflight.distributed.coordinator import (
     follow_links,
     host_planner,
     lost_packets,
-    packets_on,
+    packets_by_host,
     publish_table,
 )
 from formflight.distributed.wire import (
@@ -254,9 +254,9 @@ class RealtimePlanner:
         views = (view_rows(newest_view(radio.receive(self._watch), radio.n)) if self._views
                  else np.zeros((0, VIEW_COLUMNS)))  # fmt: skip
         live = [h for h in range(len(self._hosts)) if h not in self._gone.hosts]
-        for h in live:
-            rows = np.flatnonzero(np.isin(self._links.receiver, self._hosts[h]))
-            arrays: Arrays = (inbox.own_state[self._hosts[h]], packets_on(radio, rows), notice,
+        rows_of = [np.flatnonzero(np.isin(self._links.receiver, self._hosts[h])) for h in live]
+        for h, rows, packets in zip(live, rows_of, packets_by_host(radio, rows_of), strict=True):
+            arrays: Arrays = (inbox.own_state[self._hosts[h]], packets, notice,
                               self._links.receiver[rows].astype(float).reshape(-1, 1), views,
                               np.array([[self._clock()]]))  # fmt: skip
             self._transport.send(Message(STATE, h, k, 0, t, arrays))
