@@ -77,7 +77,7 @@ def run_size(sc: Scenario) -> tuple[float, float]:
 
 def _check_size(sc: Scenario) -> None:
     s = sc.simulation
-    steps, need = run_size(sc)
+    steps, _ = run_size(sc)
     if steps > MAX_DRONE_STEPS:
         raise ScenarioError(
             f"{steps:.3g} drone-steps ({sc.n_drones} drones, {sc.duration:g} s at "
@@ -85,11 +85,20 @@ def _check_size(sc: Scenario) -> None:
             source=sc.source,
             key="simulation.dt_physics",
         )
+
+
+def check_log_memory(sc: Scenario) -> None:
+    """Raise ``ScenarioError`` if ``sc``'s logs, held in memory, would take over half the
+    machine's memory. Only a run that holds its logs asks: a streamed run
+    (``simulation.stream.stream_run``, ``formflight run --out`` above 1 GiB of logs)
+    writes them as it flies, in bounded memory, whatever their size."""
+    _, need = run_size(sc)
     have = _physical_memory()
     if have is not None and need > MAX_LOG_SHARE * have:
         raise ScenarioError(
             f"the logs would take {need / 2**30:.3g} GiB, over half of the machine's "
-            f"{have / 2**30:.3g} GiB: raise dt_log or shorten the duration",
+            f"{have / 2**30:.3g} GiB: raise dt_log, shorten the duration or stream the "
+            "run to a file (formflight run --out)",
             source=sc.source,
             key="simulation.dt_log",
         )

@@ -20,6 +20,7 @@ from formflight.dynamics.mixer import MIXER_KINDS, mixer_matrix
 from formflight.dynamics.model import PLANT_KINDS
 from formflight.dynamics.params import pack
 from formflight.errors import DivergenceError, InvalidArgumentError
+from formflight.io.checks import check_log_memory
 from formflight.io.controller import design_controller
 from formflight.io.plants import mismatched_plants
 from formflight.io.scenario import Scenario
@@ -181,6 +182,8 @@ def run(
     """
     sim = scenario.simulation
     n = scenario.n_drones
+    if sink is None:
+        check_log_memory(scenario)
     rng = np.random.default_rng(scenario.seed)
     # The noise key first, so it does not depend on the number of drones.
     noise_key = np.uint64(rng.integers(0, 2**63 - 1))
