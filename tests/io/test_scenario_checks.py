@@ -94,11 +94,6 @@ def _refused(text: str) -> ScenarioError:
             "simulation.dt_physics",
             "drone-steps",
         ),
-        (
-            scenario_text(DRONE, duration=1e6).replace("dt_log = 0.01", "dt_log = 0.005"),
-            "simulation.dt_log",
-            "GiB",
-        ),
         (scenario_text(DRONE, extra="[vehicle]\nmass = 2.0\n"), "vehicle", "hover"),
         (
             scenario_text(DRONE.replace("5.0]\nway", "-1.0]\nway")),
@@ -221,3 +216,21 @@ def test_validate_and_run_refuse_a_late_step_time_before_simulating(
         "the run (duration 3400 s)"
     ]
     assert not (tmp_path / "out").exists()
+
+
+def test_logs_larger_than_memory_load_and_an_in_memory_run_refuses_them_in_one_line(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # 2e8 samples of one drone, about 38 GB of logs: a valid scenario for a streamed run
+    # (tests/simulation/test_log_memory.py), refused by run() before any work.
+    import formflight
+    from formflight.io import checks
+
+    monkeypatch.setattr(checks, "_physical_memory", lambda: 24 * 2.0**30)
+
+    text = scenario_text(DRONE, duration=1e6).replace("dt_log = 0.01", "dt_log = 0.005")
+    scenario = parse_scenario(text, "bad.toml")
+    with pytest.raises(ScenarioError) as info:
+        formflight.run(scenario)
+    assert info.value.source == "bad.toml" and info.value.key == "simulation.dt_log"
+    assert "GiB" in info.value.message and "\n" not in str(info.value)
