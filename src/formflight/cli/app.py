@@ -89,6 +89,7 @@ def run_command(
     ] = None,
 ) -> None:
     """Simulate a scenario and print its metrics."""
+    from formflight.io.checks import run_size
     from formflight.io.scenario import load_scenario
     from formflight.metrics import summarize
     from formflight.simulation import run
@@ -101,7 +102,7 @@ def run_command(
     if stream and out_dir is None:
         raise FormflightError("--stream: needs --out, the folder the logs stream to")
     if stream is None:
-        stream = out_dir is not None and _log_bytes(sc) > STREAM_ABOVE_BYTES
+        stream = out_dir is not None and run_size(sc)[1] > STREAM_ABOVE_BYTES
 
     def summary_of(result: Any, metrics: dict[str, Any]) -> dict[str, Any]:
         return {
@@ -617,12 +618,6 @@ app.command("stream", rich_help_panel=EXPORT_PANEL)(_stream.stream_command)
 
 # Above this many bytes of logs, ``run --out`` streams them to the file (``--stream``).
 STREAM_ABOVE_BYTES = 1 << 30
-
-
-def _log_bytes(sc: Any) -> int:
-    """Bytes the run's four logs take in memory: 24 float64 per drone and sample."""
-    samples = round(sc.duration / sc.simulation.dt_log) + 1
-    return samples * sc.n_drones * 24 * 8
 
 
 def _streamed_run(sc: Any, controller: str | None, out_dir: Path, summary_of: Any) -> Any:

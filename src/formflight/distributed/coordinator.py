@@ -148,13 +148,10 @@ class LockstepPlanner:
         self._transport = transport
         self._last = np.array([[*d.initial_position, d.initial_yaw] for d in scenario.drones])
         self._tick = 0
-        self._rows = self._rows_of(self._links)
+        self._rows = host_rows(self._links, self._hosts)
         self.phase_messages = 0
         self._gone = LostHosts(scenario, self._hosts)
         self._lost = self._gone.hosts
-
-    def _rows_of(self, links: Links) -> list[np.ndarray]:
-        return [np.flatnonzero(np.isin(links.receiver, h)) for h in self._hosts]
 
     @property
     def links(self) -> Links:
@@ -246,7 +243,7 @@ class LockstepPlanner:
         table = next(a.arrays[3] for a in answers if a.arrays[3].shape[0])
         self._links, _ = follow_links(table)
         self._links_version = version
-        self._rows = self._rows_of(self._links)
+        self._rows = host_rows(self._links, self._hosts)
         radio.listen(self._links.receiver, self._links.sender, self._links)
 
 
@@ -312,6 +309,11 @@ def packets_on(radio: Radio, rows: np.ndarray) -> np.ndarray:
     values = {name: getattr(heard, name) for name, _ in PACKET_FIELDS}
     head = np.column_stack([rows.astype(float), heard.sender.astype(float), heard.sent_at])
     return np.column_stack([head, columns(values, PACKET_FIELDS)])
+
+
+def host_rows(links: Links, hosts: Sequence[np.ndarray]) -> list[np.ndarray]:
+    """The link rows each host's drones receive on, host by host."""
+    return [np.flatnonzero(np.isin(links.receiver, h)) for h in hosts]
 
 
 def packets_by_host(radio: Radio, rows: Sequence[np.ndarray]) -> list[np.ndarray]:

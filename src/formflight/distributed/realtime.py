@@ -45,6 +45,7 @@ from formflight.distributed.coordinator import (
     LostHosts,
     follow_links,
     host_planner,
+    host_rows,
     lost_packets,
     packets_by_host,
     publish_table,
@@ -254,7 +255,7 @@ class RealtimePlanner:
         views = (view_rows(newest_view(radio.receive(self._watch), radio.n)) if self._views
                  else np.zeros((0, VIEW_COLUMNS)))  # fmt: skip
         live = [h for h in range(len(self._hosts)) if h not in self._gone.hosts]
-        rows_of = [np.flatnonzero(np.isin(self._links.receiver, self._hosts[h])) for h in live]
+        rows_of = host_rows(self._links, [self._hosts[h] for h in live])
         for h, rows, packets in zip(live, rows_of, packets_by_host(radio, rows_of), strict=True):
             arrays: Arrays = (inbox.own_state[self._hosts[h]], packets, notice,
                               self._links.receiver[rows].astype(float).reshape(-1, 1), views,
