@@ -24,6 +24,8 @@ from typing import Any
 
 # The longest a host waits for a message before it leaves [s].
 IDLE_S = 60.0
+# How long a host asks the coordinator for the scenario before it gives up [s].
+SCENARIO_S = 30.0
 # How often a waiting host looks whether its router (the coordinator) is still there [s].
 CHECK_S = 0.25
 
@@ -53,10 +55,16 @@ def main(argv: list[str] | None = None) -> int:
     inbox: queue.Queue[Any] = queue.Queue()
     session = zenoh.open(config("client", connect=[args.connect]))
     try:
+        # Asked again until answered: a query sent before the router has told this new
+        # client of the coordinator's queryable ends at once with no reply.
         text = None
-        for reply in session.get(f"{prefix}/scenario", timeout=30.0):
-            if reply.ok is not None:
-                text = bytes(reply.ok.payload.to_bytes()).decode()
+        asked_until = time.monotonic() + SCENARIO_S
+        while text is None and time.monotonic() < asked_until:
+            for reply in session.get(f"{prefix}/scenario", timeout=SCENARIO_S):
+                if reply.ok is not None:
+                    text = bytes(reply.ok.payload.to_bytes()).decode()
+            if text is None:
+                time.sleep(0.05)
         if text is None:
             sys.stderr.write("formflight host: error: the coordinator gave no scenario\n")
             return 2
