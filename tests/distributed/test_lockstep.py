@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import formflight
-from formflight.distributed.agent import AgentGroup, Unsupported
+from formflight.distributed.agent import PACKET_COLUMNS, AgentGroup, Unsupported
 from formflight.distributed.coordinator import (
     DirectTransport,
     LockstepPlanner,
@@ -24,6 +24,7 @@ from formflight.distributed.coordinator import (
 )
 from formflight.distributed.wire import PHASE, Message
 from formflight.result import SimResult
+from formflight.simulation.messages import link_settings
 
 ARRAYS = ("states", "setpoints", "inputs", "rotor_thrusts", "status", "touchdown_time")
 
@@ -113,7 +114,8 @@ class Stuttering(DirectTransport):
             assert a is b
         if (tick + phase) % 7 == 0 and phase > 0:  # an older phase arrives late: ignored
             for h, group in enumerate(self.groups):
-                assert group.handle(Message(PHASE, h, tick, phase - 1, time, ())) is None
+                if arrays[h] is not None:  # by level, a host is sent only some phases
+                    assert group.handle(Message(PHASE, h, tick, phase - 1, time, ())) is None
         return again
 
 
@@ -123,6 +125,40 @@ def test_repeated_and_late_phase_messages_change_nothing(
     hosts = split_drones(scenario.n_drones, 4)
     planner = LockstepPlanner(scenario, hosts, Stuttering(scenario, hosts))
     same_run(formflight.run(scenario, planner=planner), in_process)
+
+
+@pytest.mark.parametrize("per_host", [1, 4])
+def test_a_formation_over_perfect_links_calls_each_host_only_at_its_levels(
+    scenario: formflight.Scenario, in_process: SimResult, per_host: int
+) -> None:
+    hosts = split_drones(scenario.n_drones, per_host)
+    planner = LockstepPlanner(scenario, hosts, DirectTransport(scenario, hosts))
+    same_run(formflight.run(scenario, planner=planner), in_process)
+    levels = host_planner(scenario).levels
+    # Per tick: each host at every level that holds one of its drones, then the guard.
+    at_levels = sum(len({k for k, h in enumerate(hosts) if set(h) & set(level.tolist())})
+                    for level in levels)  # fmt: skip
+    ticks = round(scenario.duration / scenario.simulation.dt_planner)
+    assert planner.phase_messages == ticks * (at_levels + len(hosts))
+
+
+def test_a_host_called_past_a_level_of_its_own_refuses_it(scenario: formflight.Scenario) -> None:
+    planner = host_planner(scenario)
+    level_one = int(planner.levels[1][0])
+    group = AgentGroup(planner, [level_one])
+    assert group.by_level
+    # A tick's first message with the arrays of a first phase, at level 2.
+    states = np.zeros((1, 12))
+    packets = np.zeros((0, PACKET_COLUMNS))
+    with pytest.raises(formflight.FormflightError, match="level 1 of this host was not called"):
+        group.handle(Message(PHASE, 0, 0, 2, 0.0, (states, packets, np.zeros((0, 1)))))
+
+
+def test_a_formation_that_recovers_or_lands_is_called_phase_by_phase() -> None:
+    for name in ("engine-failure", "moving-platform-landing", "hierarchical-formation+lossy"):
+        scenario = scenario_of(name)
+        group = AgentGroup(host_planner(scenario), [0], link_settings(scenario))
+        assert not group.by_level, name
 
 
 def test_an_agent_computes_only_its_own_drones(scenario: formflight.Scenario) -> None:

@@ -60,6 +60,10 @@ def test_ten_drones_as_ten_processes_fly_the_in_process_run(
     result, transport = fly(scenario, 1, runs)
     assert len(transport.hosts) == 10
     same_run(result, in_process)
+    # Called by level: each host once a tick at its drone's level, then the guard put
+    # once for all (every resend is counted apart).
+    ticks = round(scenario.duration / scenario.simulation.dt_planner)
+    assert transport.sends == ticks * (10 + 1)
 
 
 def test_lost_phase_messages_are_sent_again_and_change_nothing(

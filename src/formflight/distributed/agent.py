@@ -31,6 +31,15 @@ Every answer's arrays, in order:
 
 An answer is kept, so a phase message that comes twice (re-sent after a
 timeout) gets the same answer again and changes nothing.
+
+Called by level (``calls_by_level``: a formation over perfect links, whose tree
+and phases never change): phase ``k`` of a tick goes only to the hosts with a
+drone at level ``k`` of the tree, then the guard phase to every host. A host's
+first message of a tick starts it, with the arrays of a first phase, whatever
+its number; the host steps through the levels that hold none of its drones with
+no exchange (they read and publish nothing), and past its last level on to the
+guard, whose moves it sends at once. Each level then costs a message to the
+hosts that act at it only, with the same phases, packets and arithmetic.
 """
 
 from __future__ import annotations
@@ -100,6 +109,13 @@ def supported_planner(planner: Any) -> Any:
             "fly a [formation] (a scenario without one flies waypoint lists, no exchange)"
         )
     return planner
+
+
+def calls_by_level(planner: Any, perfect: bool) -> bool:
+    """Whether a lockstep tick calls each host only at its drones' levels (the module's
+    docstring): a formation (no recovery around it, whose tree would change) over
+    perfect links, whose leader gathers no report up the tree."""
+    return perfect and isinstance(planner, HierarchyPlanner) and not planner.leader_reports
 
 
 def columns(values: dict[str, np.ndarray], fields: Sequence[tuple[str, int]]) -> np.ndarray:
@@ -330,6 +346,9 @@ class AgentGroup:
         self._last: tuple[int, int] | None = None
         self._answer: Message | None = None
         self.host = 0
+        self.by_level = calls_by_level(planner, perfect)
+        self._tick_number = -1  # the tick begun last (called by level)
+        self._at = 0  # the level the tick's next step flies (called by level)
 
     @property
     def events(self) -> list[Event]:
@@ -349,7 +368,7 @@ class AgentGroup:
                 return self._answer  # a repeat: the same answer, nothing recomputed
             if key < self._last:
                 return None
-        answer = self._step(msg)
+        answer = self._step_by_level(msg) if self.by_level else self._step(msg)
         self._last, self._answer = key, answer
         return answer
 
@@ -426,6 +445,52 @@ class AgentGroup:
         watched = np.zeros(h.links.receiver.size)
         watched[getattr(h, "watch_rows", np.zeros(0, dtype=np.int64))] = 1.0
         return np.column_stack([h.links.receiver, h.links.sender, watched]).astype(float)
+
+    def _step_by_level(self, msg: Message) -> Message:
+        """Phase ``msg.phase`` called by level: level ``msg.phase`` (the arrays of a
+        first phase if the tick starts here, else its packets), or after the last
+        level the guard ``(prev, moves)``; each level without this host's drones is
+        stepped through here, before it and after."""
+        last = len(self.hierarchy.levels) - 1
+        if msg.tick != self._tick_number:
+            self._tick_number = msg.tick
+            self._begin(msg.time, *msg.arrays)
+            self._at = 0
+        elif msg.phase <= last:
+            self.radio.load(msg.time, msg.arrays[0])
+        if msg.phase <= last:
+            while self._at <= last and (self._at <= msg.phase or not self._owns(self._at)):
+                if self._at < msg.phase and self._owns(self._at):
+                    raise FormflightError(f"agent: level {self._at} of this host was not called")
+                self._advance(None)
+                self._at += 1
+        elif self._phase is None or self._phase.name != "guard":
+            raise FormflightError("agent: the guard was called before this host's levels")
+        else:
+            self._advance(tuple(msg.arrays))
+        pub, ages = self.radio.take()
+        if self._phase is None:
+            self._expect, extra = FINAL, self.planner.current[self.drones].copy()
+        elif self._phase.name == "guard":
+            self._expect, extra = GUARD, np.asarray(self._phase.moves)[self.drones]
+        elif self._phase.name == "level":
+            self._expect, extra = PACKETS, np.zeros((0, 1))
+        else:
+            raise FormflightError(f"agent: a {self._phase.name!r} phase called by level")
+        control = np.array([[self._expect, self.hierarchy.links_version, 0.0]])
+        return Message(DONE, self.host, msg.tick, msg.phase, msg.time,
+                       (pub, ages, control, self._changed_links(), extra))  # fmt: skip
+
+    def _owns(self, level: int) -> bool:
+        return bool(self.owned[self.hierarchy.levels[level]].any())
+
+    def _advance(self, sent: Any) -> None:
+        """The tick's next step, sent ``sent`` (None to a tick not started: it starts)."""
+        assert self._tick is not None
+        try:
+            self._phase = self._tick.send(sent)
+        except StopIteration:
+            self._phase = None
 
     def _step(self, msg: Message) -> Message:
         sent: Any = None

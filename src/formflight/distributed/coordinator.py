@@ -27,11 +27,13 @@ from formflight.distributed.agent import (
     FINAL,
     GUARD,
     PACKET_FIELDS,
+    PACKETS,
     PUBLISHED_FIELDS,
     ROUND,
     VIEWS,
     AgentGroup,
     bytes_events,
+    calls_by_level,
     columns,
     split,
     supported_planner,
@@ -142,7 +144,8 @@ class LockstepPlanner:
     def __init__(self, scenario: Scenario, hosts: Sequence[Sequence[int]],
                  transport: Transport) -> None:  # fmt: skip
         # The links of the tree flown at the start; the hosts say when they change.
-        self._links = host_planner(scenario).links
+        planner = host_planner(scenario)
+        self._links = planner.links
         self._links_version = 0
         self._hosts = [np.asarray(sorted(h), dtype=np.int64) for h in hosts]
         self._transport = transport
@@ -152,6 +155,11 @@ class LockstepPlanner:
         self.phase_messages = 0
         self._gone = LostHosts(scenario, self._hosts)
         self._lost = self._gone.hosts
+        # Called by level: the hosts with drones at each level (the tree never changes).
+        self._level_hosts: list[list[int]] | None = None
+        if calls_by_level(planner, link_settings(scenario).perfect):
+            self._level_hosts = [[k for k, h in enumerate(self._hosts) if np.isin(h, level).any()]
+                                 for level in planner.levels]  # fmt: skip
 
     @property
     def links(self) -> Links:
@@ -180,30 +188,31 @@ class LockstepPlanner:
         notice = self._gone.notice()
         lost_packets(radio, self._gone.drones(), self._last)
         out = self._last.copy()
+        if self._level_hosts is not None:
+            out = self._by_level(inbox, notice, out)
+        else:
+            out = self._by_phase(inbox, notice, out)
+        gone = self._gone.drones()
+        out[gone] = self._gone.failsafe(self._last, gone, t)
+        self._tick += 1
+        self._last = out.copy()
+        return out
+
+    def _by_phase(self, inbox: Inbox, notice: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """The tick's phases as the hosts' answers ask for them, every host in each."""
+        radio = inbox.radio
+        t = inbox.time
         packets = packets_by_host(radio, self._rows)
         arrays: list[Arrays | None] = [
             (inbox.own_state[h], p, notice) for h, p in zip(self._hosts, packets, strict=True)
         ]
         for phase in range(MAX_PHASES):
-            arrays = [None if k in self._lost else a for k, a in enumerate(arrays)]
-            got = self._transport.exchange(self._tick, phase, t, arrays)
-            self._gone.mark(self._transport.lost(), t)  # a host lost in this phase answered None
-            lost_packets(radio, self._gone.drones(), self._last)
+            got = self._exchange(radio, phase, t, arrays)
             answers = [a for a in got if a is not None]
             alive = [h for k, h in enumerate(self._hosts) if got[k] is not None]
-            self.phase_messages += len(answers)
-            if not answers:
-                raise FormflightError("agents: every agent host is lost")
-            need = {int(a.arrays[2][0, 0]) for a in answers}
+            need = {_need(a) for a in answers}
             if len(need) != 1:
                 raise FormflightError(f"agents: the hosts disagree on the next phase ({need})")
-            self._follow_links(radio, answers)
-            # One table for all hosts: they own disjoint drones, so one publish per field
-            # mask writes what one per host and mask would.
-            publish_table(radio, np.concatenate([a.arrays[0] for a in answers]))
-            ages = np.concatenate([a.arrays[1] for a in answers])
-            if ages.shape[0]:  # a level's packets acted on: their ages, in level order
-                radio.stats.ages.append(ages[np.argsort(ages[:, 0], kind="stable"), 1])
             (kind,) = need
             extras = [a.arrays[4] for a in answers]
             if kind == FINAL:
@@ -226,11 +235,69 @@ class LockstepPlanner:
                 arrays = [(p,) for p in packets_by_host(radio, self._rows)]
         else:
             raise FormflightError(f"agents: a tick took more than {MAX_PHASES} phases")
-        gone = self._gone.drones()
-        out[gone] = self._gone.failsafe(self._last, gone, t)
-        self._tick += 1
-        self._last = out.copy()
         return out
+
+    def _by_level(self, inbox: Inbox, notice: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """The tick called by level (``agent.calls_by_level``): level k's phase to the
+        hosts with drones at level k (the first call of a tick with the arrays of a
+        first phase), then the guard to every host."""
+        assert self._level_hosts is not None
+        radio = inbox.radio
+        t = inbox.time
+        n_hosts = len(self._hosts)
+        begun = np.zeros(n_hosts, dtype=bool)
+        moves_of: dict[int, np.ndarray] = {}
+        for level, called in enumerate(self._level_hosts):
+            packets = packets_by_host(radio, self._rows)
+            arrays: list[Arrays | None] = [None] * n_hosts
+            for k in called:
+                if k not in self._lost:
+                    own = inbox.own_state[self._hosts[k]]
+                    arrays[k] = (packets[k],) if begun[k] else (own, packets[k], notice)
+                    begun[k] = True
+            for k, answer in enumerate(self._exchange(radio, level, t, arrays)):
+                if answer is not None and _need(answer) == GUARD:
+                    moves_of[k] = answer.arrays[4]
+                elif answer is not None and _need(answer) != PACKETS:
+                    raise FormflightError(f"agents: host {k} asks for {_need(answer)} at a level")
+        alive = [k for k in range(n_hosts) if k not in self._lost]
+        missing = [k for k in alive if k not in moves_of]
+        if missing:
+            raise FormflightError(f"agents: hosts {missing} did not reach the guard")
+        moves = self._last.copy()  # a lost drone's vehicle holds its setpoint
+        for k in alive:
+            moves[self._hosts[k]] = moves_of[k]
+        both = (self._last, moves)  # one object: a transport may send it once to all
+        guard: list[Arrays | None] = [None if k in self._lost else both for k in range(n_hosts)]
+        for k, answer in enumerate(self._exchange(radio, len(self._level_hosts), t, guard)):
+            if answer is None:
+                continue
+            if _need(answer) != FINAL:
+                raise FormflightError(f"agents: host {k} asks for {_need(answer)} after the guard")
+            out[self._hosts[k]] = answer.arrays[4]
+        return out
+
+    def _exchange(self, radio: Radio, phase: int, t: float,
+                  arrays: list[Arrays | None]) -> list[Message | None]:  # fmt: skip
+        """One phase: carried to the hosts not lost, their publications into the packets."""
+        arrays = [None if k in self._lost else a for k, a in enumerate(arrays)]
+        got = self._transport.exchange(self._tick, phase, t, arrays)
+        self._gone.mark(self._transport.lost(), t)  # a host lost in this phase answered None
+        lost_packets(radio, self._gone.drones(), self._last)
+        answers = [a for a in got if a is not None]
+        self.phase_messages += len(answers)
+        if not any(k not in self._lost for k in range(len(arrays))):
+            raise FormflightError("agents: every agent host is lost")
+        if not answers:
+            return got
+        self._follow_links(radio, answers)
+        # One table for all hosts: they own disjoint drones, so one publish per field
+        # mask writes what one per host and mask would.
+        publish_table(radio, np.concatenate([a.arrays[0] for a in answers]))
+        ages = np.concatenate([a.arrays[1] for a in answers])
+        if ages.shape[0]:  # a level's packets acted on: their ages, in level order
+            radio.stats.ages.append(ages[np.argsort(ages[:, 0], kind="stable"), 1])
+        return got
 
     def _follow_links(self, radio: Radio, answers: list[Message]) -> None:
         """Listen on the links the hosts' planners now listen on, if they changed."""
@@ -240,6 +307,8 @@ class LockstepPlanner:
         (version,) = versions
         if version == self._links_version:
             return
+        if self._level_hosts is not None:  # the levels called were those of the first tree
+            raise FormflightError("agents: the tree changed in a run called by level")
         table = next(a.arrays[3] for a in answers if a.arrays[3].shape[0])
         self._links, _ = follow_links(table)
         self._links_version = version
@@ -289,6 +358,11 @@ class LostHosts:
         down = t - self._since[drones] >= self._rules.hold_after - 1e-9
         sp[down, L.SP_Z] -= self._rules.land_speed * self._dt
         return sp
+
+
+def _need(answer: Message) -> int:
+    """What a host's answer asks for next (``agent.PACKETS`` ... ``agent.ROUND``)."""
+    return int(answer.arrays[2][0, 0])
 
 
 def lost_packets(radio: Radio, gone: np.ndarray, last: np.ndarray) -> None:

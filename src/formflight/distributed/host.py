@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     from formflight.distributed.agent import AgentGroup
     from formflight.distributed.coordinator import host_planner
     from formflight.distributed.wire import EVENTS, PHASE, STOP, decode, encode
-    from formflight.distributed.zenoh_transport import check_chunk, config
+    from formflight.distributed.zenoh_transport import check_chunk, config, in_network_thread
     from formflight.io.scenario import parse_scenario
     from formflight.simulation.messages import link_settings
 
@@ -81,9 +81,10 @@ def main(argv: list[str] | None = None) -> int:
                 inbox.put(None)  # the coordinator has gone: leave
 
         watch = session.liveliness().declare_subscriber(f"{prefix}/coordinator", gone)
-        sub = session.declare_subscriber(
-            f"{prefix}/phase/{args.host}", lambda s: inbox.put(bytes(s.payload.to_bytes()))
-        )
+        subs = [session.declare_subscriber(f"{prefix}/phase/{to}",
+                                           in_network_thread(lambda s: inbox.put(
+                                               bytes(s.payload.to_bytes()))))
+                for to in (args.host, "all")]  # fmt: skip
         pub = session.declare_publisher(f"{prefix}/done/{args.host}")
         tokens = [session.liveliness().declare_token(f"{prefix}/alive/{scenario.drones[d].id}")
                   for d in drones]  # fmt: skip
@@ -129,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
             answer = group.handle(msg)
             if answer is not None:
                 pub.put(encode(answer))
-        del watch, sub, tokens
+        del watch, subs, tokens
     finally:
         session.close()
 

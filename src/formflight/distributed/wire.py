@@ -4,8 +4,9 @@ A message is a header and a number of float64 arrays, little-endian, with no
 text and no pickling, so any language can read it:
 
 - header (``HEADER``, 32 bytes): magic ``b"FFDA"``, layout version (uint16),
-  message kind (uint16), host number (uint32), tick number (uint32), phase
-  number (uint32), simulated time (float64 [s]), number of arrays (uint32);
+  message kind (uint16), host number (uint32; ``EVERY_HOST`` for a message
+  every host gets alike), tick number (uint32), phase number (uint32),
+  simulated time (float64 [s]), number of arrays (uint32);
 - each array: rows and columns (two uint32), then rows x columns float64 values,
   C order. Integer data (drone indices, link rows, status codes) travel as
   float64, exact below 2**53.
@@ -27,6 +28,8 @@ MAGIC = b"FFDA"
 VERSION = 1
 HEADER = struct.Struct("<4sHHIIIdI")
 SHAPE = struct.Struct("<II")
+# The host number of a message to every host.
+EVERY_HOST = 2**32 - 1
 
 # Message kinds. The real-time mode's (``distributed.realtime``): START (the clock's
 # epoch), STATE (a tick's measurements and packets, to a host), ANSWER (a host's tick)

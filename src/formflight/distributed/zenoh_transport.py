@@ -6,7 +6,8 @@ connect to it. Multicast scouting is off on both sides, so nothing is heard
 from or sent to other machines unless an endpoint says so. Every key starts
 with ``formflight/<run id>/``, so two runs never mix:
 
-- ``phase/<host>``: the coordinator's phase messages to one host (``wire``);
+- ``phase/<host>``: the coordinator's phase messages to one host (``wire``), and
+  ``phase/all`` a phase message every host gets alike (the guard's), put once;
 - ``done/<host>``: that host's answers;
 - ``scenario``: a queryable that gives the hosts the scenario's TOML text;
 - ``alive/<drone id>`` (liveliness, one token per drone, held by its host) and
@@ -42,6 +43,7 @@ from formflight.distributed.wire import (
     ANSWER,
     DONE,
     EVENTS,
+    EVERY_HOST,
     PHASE,
     START,
     STATS,
@@ -82,6 +84,21 @@ def check_chunk(what: str, text: str) -> str:
             f"{what} {text!r}: not usable in a zenoh key (no '/', '*', '$', '?', '#' or spaces)"
         )
     return text
+
+
+def in_network_thread(callback: Callable[[Any], None]) -> Any:
+    """``callback`` run by zenoh's own receiving thread (``Callback(indirect=False)``).
+
+    By default zenoh hands each sample to a Python thread of its own, which then runs
+    the callback: one more thread to wake per message, on both ends of a lockstep
+    phase. A callback that only puts the bytes on a queue is safe in the network thread.
+    """
+    import zenoh
+
+    try:
+        return zenoh.handlers.Callback(callback, indirect=False)
+    except TypeError:  # a zenoh without the (unstable) option: its default
+        return callback
 
 
 def config(mode: str, listen: Sequence[str] = (), connect: Sequence[str] = ()) -> Any:
@@ -173,7 +190,8 @@ class ZenohTransport:
                 f"{self._prefix}/scenario", lambda q: q.reply(q.key_expr, text)
             )
             self._sub = self.session.declare_subscriber(
-                f"{self._prefix}/done/*", lambda s: self._answers.put(bytes(s.payload.to_bytes()))
+                f"{self._prefix}/done/*",
+                in_network_thread(lambda s: self._answers.put(bytes(s.payload.to_bytes()))),
             )
             self._alive = self.session.liveliness().declare_subscriber(
                 f"{self._prefix}/alive/*", self._liveliness, history=True
@@ -182,6 +200,7 @@ class ZenohTransport:
             self._token = self.session.liveliness().declare_token(f"{self._prefix}/coordinator")
             self._pubs = [self.session.declare_publisher(f"{self._prefix}/phase/{h}")
                           for h in range(len(self.hosts))]  # fmt: skip
+            self._to_all = self.session.declare_publisher(f"{self._prefix}/phase/all")
             if spawn:
                 self._start(env)
             elif announce is not None:
@@ -253,16 +272,23 @@ class ZenohTransport:
         A host given None, or lost while waiting (its liveliness tokens gone), answers
         None; with ``stop_on_loss`` a lost host raises ``AgentLost`` instead.
         """
-        payloads = {
-            h: encode(Message(PHASE, h, tick, phase, time_s, a))
-            for h, a in enumerate(arrays)
-            if a is not None and h not in self._lost
-        }
+        called = {h: a for h, a in enumerate(arrays) if a is not None and h not in self._lost}
+        first = next(iter(called.values()), None)
+        alike = len(called) > 1 and all(a is first for a in called.values())
+        if first is not None and alike and len(called) == len(arrays) - len(self._lost):
+            # One put to every host: the router copies it, which costs less than a put each.
+            payload = encode(Message(PHASE, EVERY_HOST, tick, phase, time_s, first))
+            payloads = dict.fromkeys(called, payload)
+            self._to_all.put(payload)
+            self.sends += 1
+        else:
+            payloads = {h: encode(Message(PHASE, h, tick, phase, time_s, a))
+                        for h, a in called.items()}  # fmt: skip
+            for h in called:
+                self._pubs[h].put(payloads[h])
+            self.sends += len(called)
         waiting = set(payloads)
         answers: dict[int, Message] = {}
-        for h in waiting:
-            self._pubs[h].put(payloads[h])
-        self.sends += len(payloads)
         sent_at = dict.fromkeys(waiting, time.monotonic())
         count = dict.fromkeys(waiting, 1)
         while waiting:

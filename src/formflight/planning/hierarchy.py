@@ -341,6 +341,12 @@ class HierarchyPlanner:
         return self._levels
 
     @property
+    def leader_reports(self) -> bool:
+        """Whether the leader planner gathers a report up the tree (``Reporting``), which
+        adds exchange phases to a tick before the levels."""
+        return isinstance(self._leader, Reporting)
+
+    @property
     def links(self) -> Links:
         """Parent to child and child to parent, falling drones to everyone, and neighbours.
 
