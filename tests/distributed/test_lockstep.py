@@ -152,6 +152,9 @@ def test_a_host_called_past_a_level_of_its_own_refuses_it(scenario: formflight.S
     packets = np.zeros((0, PACKET_COLUMNS))
     with pytest.raises(formflight.FormflightError, match="level 1 of this host was not called"):
         group.handle(Message(PHASE, 0, 0, 2, 0.0, (states, packets, np.zeros((0, 1)))))
+    guard = len(planner.levels)
+    with pytest.raises(formflight.FormflightError, match="guard was called before"):
+        group.handle(Message(PHASE, 0, 1, guard, 0.0, (np.zeros((10, 4)), np.zeros((10, 4)))))
 
 
 def test_a_formation_that_recovers_or_lands_is_called_phase_by_phase() -> None:

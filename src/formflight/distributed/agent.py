@@ -452,22 +452,23 @@ class AgentGroup:
         level the guard ``(prev, moves)``; each level without this host's drones is
         stepped through here, before it and after."""
         last = len(self.hierarchy.levels) - 1
-        if msg.tick != self._tick_number:
-            self._tick_number = msg.tick
-            self._begin(msg.time, *msg.arrays)
-            self._at = 0
-        elif msg.phase <= last:
-            self.radio.load(msg.time, msg.arrays[0])
-        if msg.phase <= last:
+        if msg.phase > last:
+            at_guard = self._phase is not None and self._phase.name == "guard"
+            if msg.tick != self._tick_number or not at_guard:
+                raise FormflightError("agent: the guard was called before this host's levels")
+            self._advance(tuple(msg.arrays))
+        else:
+            if msg.tick != self._tick_number:
+                self._tick_number = msg.tick
+                self._begin(msg.time, *msg.arrays)
+                self._at = 0
+            else:
+                self.radio.load(msg.time, msg.arrays[0])
             while self._at <= last and (self._at <= msg.phase or not self._owns(self._at)):
                 if self._at < msg.phase and self._owns(self._at):
                     raise FormflightError(f"agent: level {self._at} of this host was not called")
                 self._advance(None)
                 self._at += 1
-        elif self._phase is None or self._phase.name != "guard":
-            raise FormflightError("agent: the guard was called before this host's levels")
-        else:
-            self._advance(tuple(msg.arrays))
         pub, ages = self.radio.take()
         if self._phase is None:
             self._expect, extra = FINAL, self.planner.current[self.drones].copy()
