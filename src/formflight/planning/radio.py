@@ -40,6 +40,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Container
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -387,14 +388,24 @@ class Radio:
         senders = np.flatnonzero(self._sending)
         self._save_overwritten(senders)
         slot = self._count[senders] % self._h
-        self._ring_sent[slot, senders] = time
+        if senders.size == self.n > 0 and np.all(slot == slot[0]):
+            # Every drone sends into one slot (perfect links, one period): whole rows,
+            # the same values as the gather below at a fraction of its cost.
+            at: Any = int(slot[0])
+            sent_state, sent_flying = state, flying
+            status, level = self._said_status, self._said_level
+        else:
+            at = (slot, senders)
+            sent_state, sent_flying = state[senders], flying[senders]
+            status, level = self._said_status[senders], self._said_level[senders]
+        self._ring_sent[at] = time
         for name, empty in self._empty.items():
-            self._ring[name][slot, senders] = empty
-        self._ring["state"][slot, senders] = state[senders]
-        self._ring["flown"][slot, senders] = flying[senders]
+            self._ring[name][at] = empty
+        self._ring["state"][at] = sent_state
+        self._ring["flown"][at] = sent_flying
         # Status and level are what the drone last said, until it publishes this tick's.
-        self._ring["status"][slot, senders] = self._said_status[senders]
-        self._ring["level"][slot, senders] = self._said_level[senders]
+        self._ring["status"][at] = status
+        self._ring["level"][at] = level
         self._count[senders] += 1
         self._send(np.flatnonzero(self._active & self._sending[self._sender]))
         self._deliver()
