@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     from formflight.distributed.agent import AgentGroup
     from formflight.distributed.coordinator import host_planner
     from formflight.distributed.wire import EVENTS, PHASE, STOP, decode, encode
-    from formflight.distributed.zenoh_transport import check_chunk, config, in_network_thread
+    from formflight.distributed.zenoh_transport import check_chunk, config
     from formflight.io.scenario import parse_scenario
     from formflight.simulation.messages import link_settings
 
@@ -82,8 +82,7 @@ def main(argv: list[str] | None = None) -> int:
 
         watch = session.liveliness().declare_subscriber(f"{prefix}/coordinator", gone)
         subs = [session.declare_subscriber(f"{prefix}/phase/{to}",
-                                           in_network_thread(lambda s: inbox.put(
-                                               bytes(s.payload.to_bytes()))))
+                                           lambda s: inbox.put(bytes(s.payload.to_bytes())))
                 for to in (args.host, "all")]  # fmt: skip
         pub = session.declare_publisher(f"{prefix}/done/{args.host}")
         tokens = [session.liveliness().declare_token(f"{prefix}/alive/{scenario.drones[d].id}")

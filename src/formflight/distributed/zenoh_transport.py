@@ -86,21 +86,6 @@ def check_chunk(what: str, text: str) -> str:
     return text
 
 
-def in_network_thread(callback: Callable[[Any], None]) -> Any:
-    """``callback`` run by zenoh's own receiving thread (``Callback(indirect=False)``).
-
-    By default zenoh hands each sample to a Python thread of its own, which then runs
-    the callback: one more thread to wake per message, on both ends of a lockstep
-    phase. A callback that only puts the bytes on a queue is safe in the network thread.
-    """
-    import zenoh
-
-    try:
-        return zenoh.handlers.Callback(callback, indirect=False)
-    except TypeError:  # a zenoh without the (unstable) option: its default
-        return callback
-
-
 def config(mode: str, listen: Sequence[str] = (), connect: Sequence[str] = ()) -> Any:
     """A zenoh configuration: ``mode`` (router or client), no multicast scouting, short lease."""
     import zenoh
@@ -190,8 +175,7 @@ class ZenohTransport:
                 f"{self._prefix}/scenario", lambda q: q.reply(q.key_expr, text)
             )
             self._sub = self.session.declare_subscriber(
-                f"{self._prefix}/done/*",
-                in_network_thread(lambda s: self._answers.put(bytes(s.payload.to_bytes()))),
+                f"{self._prefix}/done/*", lambda s: self._answers.put(bytes(s.payload.to_bytes()))
             )
             self._alive = self.session.liveliness().declare_subscriber(
                 f"{self._prefix}/alive/*", self._liveliness, history=True
