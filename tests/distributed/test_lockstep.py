@@ -142,6 +142,26 @@ def test_a_formation_over_perfect_links_calls_each_host_only_at_its_levels(
     assert planner.phase_messages == ticks * (at_levels + len(hosts))
 
 
+def test_a_lost_leader_host_flies_the_same_called_by_level_or_phase_by_phase(
+    scenario: formflight.Scenario,
+) -> None:
+    # From tick 100 no host is called at the leader's level: the others fly on alike.
+    hosts = split_drones(scenario.n_drones, 1)
+
+    def flown(by_level: bool) -> SimResult:
+        transport = DirectTransport(scenario, hosts, lose={0: 100})
+        planner = LockstepPlanner(scenario, hosts, transport)
+        if not by_level:
+            planner._level_hosts = None  # noqa: SLF001
+            for group in transport.groups:
+                group.by_level = False
+        return formflight.run(scenario, planner=planner)
+
+    by_level = flown(True)
+    same_run(by_level, flown(False))
+    assert ("host_lost", 0) in [(e.kind, e.drone) for e in by_level.events]
+
+
 def test_a_host_called_past_a_level_of_its_own_refuses_it(scenario: formflight.Scenario) -> None:
     planner = host_planner(scenario)
     level_one = int(planner.levels[1][0])

@@ -248,13 +248,13 @@ class LockstepPlanner:
         begun = np.zeros(n_hosts, dtype=bool)
         moves_of: dict[int, np.ndarray] = {}
         for level, called in enumerate(self._level_hosts):
-            packets = packets_by_host(radio, self._rows)
+            calls = [k for k in called if k not in self._lost]
             arrays: list[Arrays | None] = [None] * n_hosts
-            for k in called:
-                if k not in self._lost:
-                    own = inbox.own_state[self._hosts[k]]
-                    arrays[k] = (packets[k],) if begun[k] else (own, packets[k], notice)
-                    begun[k] = True
+            packets = packets_by_host(radio, [self._rows[k] for k in calls])  # theirs only
+            for k, held in zip(calls, packets, strict=True):
+                own = inbox.own_state[self._hosts[k]]
+                arrays[k] = (held,) if begun[k] else (own, held, notice)
+                begun[k] = True
             for k, answer in enumerate(self._exchange(radio, level, t, arrays)):
                 if answer is not None and _need(answer) == GUARD:
                     moves_of[k] = answer.arrays[4]
@@ -393,7 +393,9 @@ def host_rows(links: Links, hosts: Sequence[np.ndarray]) -> list[np.ndarray]:
 def packets_by_host(radio: Radio, rows: Sequence[np.ndarray]) -> list[np.ndarray]:
     """``packets_on`` for each host's link ``rows``, read in one pass over all of them (a
     read per host and phase was 40 % of a lockstep tick's work in the coordinator)."""
-    table = packets_on(radio, np.concatenate(rows) if rows else np.zeros(0, dtype=np.int64))
+    if not rows:
+        return []
+    table = packets_on(radio, np.concatenate(rows))
     return np.split(table, np.cumsum([r.size for r in rows])[:-1])
 
 
