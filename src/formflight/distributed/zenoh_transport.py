@@ -7,7 +7,7 @@ from or sent to other machines unless an endpoint says so. Every key starts
 with ``formflight/<run id>/``, so two runs never mix:
 
 - ``phase/<host>``: the coordinator's phase messages to one host (``wire``), and
-  ``phase/all`` a phase message every host gets alike (the guard's), put once;
+  ``phase/all`` a phase message every host gets alike (the guard's, the views), put once;
 - ``done/<host>``: that host's answers;
 - ``scenario``: a queryable that gives the hosts the scenario's TOML text;
 - ``alive/<drone id>`` (liveliness, one token per drone, held by its host) and
@@ -260,7 +260,7 @@ class ZenohTransport:
         first = next(iter(called.values()), None)
         alike = len(called) > 1 and all(a is first for a in called.values())
         if first is not None and alike and len(called) == len(arrays) - len(self._lost):
-            # One put to every host: the router copies it, which costs less than a put each.
+            # The same message to every host not lost: one put, which the router copies.
             payload = encode(Message(PHASE, EVERY_HOST, tick, phase, time_s, first))
             payloads = dict.fromkeys(called, payload)
             self._to_all.put(payload)
