@@ -286,7 +286,7 @@ class LockstepPlanner:
         lost_packets(radio, self._gone.drones(), self._last)
         answers = [a for a in got if a is not None]
         self.phase_messages += len(answers)
-        if not any(k not in self._lost for k in range(len(arrays))):
+        if len(self._lost) == len(self._hosts):
             raise FormflightError("agents: every agent host is lost")
         if not answers:
             return got
